@@ -1,0 +1,182 @@
+"""Frozen dataclass configs, `key=value` overrides type-checked through OmegaConf structured
+configs, canonical JSON, and the stable run_id of a run spec."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
+
+from mp1bench.errors import UserError
+
+T = TypeVar("T")
+
+INFERENCE_ONLY = {"inference_only": True}
+"""Field metadata: the field changes only sampling, so it is left out of the run_id."""
+
+
+def check_choice(owner: str, name: str, value: Any, choices: Iterable[Any]) -> None:
+    """Raise UserError unless `value` is one of `choices`."""
+    choices = tuple(choices)
+    if value not in choices:
+        raise UserError(f"{owner}.{name}={value!r} is not one of {', '.join(map(str, choices))}")
+
+
+def check_range(owner: str, name: str, value: float, lo: float, hi: float) -> None:
+    """Raise UserError unless lo <= value <= hi."""
+    if not lo <= value <= hi:
+        raise UserError(f"{owner}.{name}={value!r} must lie in [{lo}, {hi}]")
+
+
+def parse_overrides(items: Iterable[str]) -> list[tuple[str, str]]:
+    """Split `key=value` strings; raise UserError for an item without '=' or with an empty key."""
+    pairs = []
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"override {item!r} is not of the form key=value")
+        pairs.append((key.strip(), value))
+    return pairs
+
+
+def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what: str = "") -> T:
+    """Return a copy of the dataclass instance `base` with overrides applied and type-checked.
+
+    `overrides` is a list of `key=value` strings (values parsed as YAML, as OmegaConf does) or a
+    mapping of dotted keys to values. Raises UserError (one line) for an unknown key or a value
+    of the wrong type; `what` names the config in the message.
+    """
+    cfg = OmegaConf.structured(base)
+    OmegaConf.set_readonly(cfg, False)
+    if isinstance(overrides, Mapping):
+        items = [(k, v) for k, v in overrides.items()]
+        dotlists = [[f"{k}={json.dumps(v) if not isinstance(v, str) else v}"] for k, v in items]
+        labels = [f"{k}={v}" for k, v in items]
+    else:
+        pairs = parse_overrides(overrides)
+        dotlists = [[f"{k}={v}"] for k, v in pairs]
+        labels = [f"{k}={v}" for k, v in pairs]
+    name = what or type(base).__name__
+    for dotlist, label in zip(dotlists, labels):
+        try:
+            cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotlist))
+        except ConfigKeyError as exc:
+            key = label.partition("=")[0]
+            names = [f.name for f in dataclasses.fields(base)]
+            close = difflib.get_close_matches(key.split(".")[-1], names, n=1, cutoff=0.5)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            known = ", ".join(names)
+            raise UserError(f"unknown key {key!r} for {name}.{hint} Known keys: {known}") from exc
+        except OmegaConfBaseException as exc:
+            reason = getattr(exc, "msg", None) or str(exc)
+            reason = reason.splitlines()[0].replace("'$VALUE' of type '$VALUE_TYPE'", "")
+            raise UserError(f"bad value in override {label!r} for {name}: {reason}") from exc
+    try:
+        return OmegaConf.to_object(cfg)  # type: ignore[return-value]
+    except OmegaConfBaseException as exc:
+        raise UserError(f"bad config for {name}: {str(exc).splitlines()[0]}") from exc
+
+
+def to_dict(obj: Any) -> Any:
+    """Return plain JSON-able data (dicts, lists, numbers, strings) for dataclasses and tuples."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): to_dict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_dict(v) for v in obj]
+    return obj
+
+
+def training_dict(obj: Any) -> Any:
+    """Return `to_dict(obj)` without the fields marked INFERENCE_ONLY (recursively)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {
+            f.name: training_dict(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)
+            if not f.metadata.get("inference_only")
+        }
+    return to_dict(obj)
+
+
+def canonical_json(data: Any) -> str:
+    """Return JSON with sorted keys and no spaces: the same data always gives the same text."""
+    return json.dumps(to_dict(data), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation, data and evaluation-schedule settings shared by every policy."""
+
+    epochs: int = 1000
+    batch_size: int = 128
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.95, 0.999)
+    weight_decay: float = 1e-6
+    warmup_steps: int = 500
+    schedule_epochs: int = 0  # cosine schedule length in epochs; 0 means `epochs`
+    ema_power: float = 0.75
+    ema_max: float = 0.9999
+    n_demos: int = 10
+    num_points: int = 512
+    horizon: int = 4
+    n_obs_steps: int = 2
+    n_action_steps: int = 3
+    eval_every: int = 200
+    eval_episodes: int = 20
+    ckpt_every: int = 50
+    num_threads: int = 0  # 0 leaves torch's default
+    device: str = field(default="auto", metadata=INFERENCE_ONLY)
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "n_demos", "num_points", "horizon", "n_obs_steps"):
+            if getattr(self, name) < 1:
+                raise UserError(f"train.{name}={getattr(self, name)} must be at least 1")
+        if self.n_obs_steps - 1 + self.n_action_steps > self.horizon:
+            raise UserError(
+                f"train.n_action_steps={self.n_action_steps} does not fit: executed actions start"
+                f" at n_obs_steps-1={self.n_obs_steps - 1} of horizon {self.horizon}"
+            )
+        check_choice("train", "device", self.device, ("auto", "cpu", "cuda"))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one run; its canonical JSON hashes to the run's folder name."""
+
+    method: str
+    task: str
+    seed: int
+    profile: str
+    policy: Mapping[str, Any]
+    train: Mapping[str, Any]
+
+    def canonical(self) -> str:
+        """Return the canonical JSON of the spec."""
+        return canonical_json(self)
+
+    @property
+    def run_id(self) -> str:
+        """Return the first 12 hex digits of the sha256 of the canonical JSON."""
+        return hashlib.sha256(self.canonical().encode()).hexdigest()[:12]
+
+
+def make_spec(
+    method: str, task: str, seed: int, profile: str, policy_cfg: Any, train_cfg: TrainConfig
+) -> RunSpec:
+    """Return the RunSpec of resolved configs, leaving inference-only fields out of its hash."""
+    return RunSpec(
+        method=method,
+        task=task,
+        seed=int(seed),
+        profile=profile,
+        policy=training_dict(policy_cfg),
+        train=training_dict(train_cfg),
+    )

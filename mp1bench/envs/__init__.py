@@ -1,0 +1,1 @@
+"""Environments: the task-suite interface and point-cloud utilities."""

@@ -1,0 +1,122 @@
+"""Headless OpenGL selection (EGL, else OSMesa) and a MuJoCo depth-camera wrapper."""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+from mp1bench.errors import UserError
+
+log = logging.getLogger(__name__)
+
+_INSTALL_HINT = (
+    "install the system package libegl1 (EGL, preferred) or libosmesa6 (OSMesa), "
+    "e.g. `apt-get install libegl1`, or set MUJOCO_GL to a backend that works here"
+)
+
+
+def _loadable(*names: str) -> bool:
+    for name in names:
+        try:
+            ctypes.CDLL(name)
+            return True
+        except OSError:
+            continue
+    return False
+
+
+def select_gl_backend() -> str:
+    """Set MUJOCO_GL (when unset) to "egl" if libEGL loads, else "osmesa" if libOSMesa loads.
+
+    Must run before `mujoco` is first imported, since MuJoCo reads MUJOCO_GL at import; when
+    mujoco is already imported or MUJOCO_GL is set, nothing changes. Returns the backend name
+    in effect ("" when none was found; rendering will then raise UserError).
+    """
+    current = os.environ.get("MUJOCO_GL")
+    if current:
+        return current.lower()
+    if "mujoco" in sys.modules:
+        log.warning("mujoco was imported before MUJOCO_GL was chosen; rendering may fail")
+        return ""
+    if _loadable("libEGL.so.1", "libEGL.so"):
+        backend = "egl"
+    elif _loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"):
+        backend = "osmesa"
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    else:
+        log.warning("neither libEGL nor libOSMesa could be loaded: %s", _INSTALL_HINT)
+        return ""
+    os.environ["MUJOCO_GL"] = backend
+    return backend
+
+
+def import_mujoco() -> Any:
+    """Choose the GL backend, import and return `mujoco`.
+
+    Raises UserError naming the system package to install when MuJoCo's GL backend fails to
+    load (e.g. MUJOCO_GL=osmesa without libosmesa6).
+    """
+    select_gl_backend()
+    try:
+        import mujoco
+    except Exception as exc:
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        raise UserError(
+            f"importing mujoco failed with MUJOCO_GL={backend} ({type(exc).__name__}: {exc}); "
+            f"{_INSTALL_HINT}"
+        ) from exc
+    return mujoco
+
+
+class DepthCamera:
+    """Render metric depth from one named camera of a MuJoCo model and expose its pose."""
+
+    def __init__(self, model: Any, camera: str, height: int = 128, width: int = 128) -> None:
+        """Create an offscreen depth renderer for `camera`.
+
+        Raises UserError naming the system package to install when no headless OpenGL
+        context can be created, and for an unknown camera name.
+        """
+        mujoco = import_mujoco()
+        self.model = model
+        cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if cam_id < 0:
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise UserError(f"camera {camera!r} not in the model; cameras: {', '.join(names)}")
+        self.camera = camera
+        self.cam_id = int(cam_id)
+        self.fovy = float(model.cam_fovy[cam_id])
+        try:
+            self._renderer = mujoco.Renderer(model, height, width)
+        except Exception as exc:
+            backend = os.environ.get("MUJOCO_GL")
+            why = (
+                f"with MUJOCO_GL={backend}"
+                if backend
+                else "(MUJOCO_GL was unset when mujoco was imported; set MUJOCO_GL=egl)"
+            )
+            raise UserError(
+                f"headless rendering failed {why} ({type(exc).__name__}: {exc}); {_INSTALL_HINT}"
+            ) from exc
+        self._renderer.enable_depth_rendering()
+
+    def render(self, data: Any) -> np.ndarray:
+        """Return the (H, W) float32 metric depth image of the current state of `data`."""
+        self._renderer.update_scene(data, camera=self.cam_id)
+        return np.asarray(self._renderer.render(), dtype=np.float32)
+
+    def pose(self, data: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return the camera's world position (3,) and rotation matrix (3, 3) in `data`."""
+        return data.cam_xpos[self.cam_id].copy(), data.cam_xmat[self.cam_id].reshape(3, 3).copy()
+
+    def close(self) -> None:
+        """Free the GL context (safe to call twice)."""
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
+            self._renderer = None

@@ -1,0 +1,45 @@
+"""Exponential moving average of a model's weights with DP3's warm-up decay schedule."""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from torch import nn
+
+
+def ema_decay(step: int, power: float = 0.75, max_value: float = 0.9999) -> float:
+    """Return DP3's decay at step `step`: 1 - (1 + step)^-power, capped; 0 at step 0."""
+    if step <= 0:
+        return 0.0
+    return min(max_value, max(0.0, 1.0 - (1.0 + step) ** -power))
+
+
+class EMA:
+    """Holds an averaged copy of a model; `update(model)` once per optimisation step."""
+
+    def __init__(self, model: nn.Module, power: float = 0.75, max_value: float = 0.9999) -> None:
+        self.model = copy.deepcopy(model).eval().requires_grad_(False)
+        self.power = power
+        self.max_value = max_value
+        self.step = 0
+
+    @torch.no_grad()
+    def update(self, model: nn.Module) -> float:
+        """Blend `model` into the average; return the decay used."""
+        decay = ema_decay(self.step, self.power, self.max_value)
+        for avg, new in zip(self.model.parameters(), model.parameters()):
+            avg.mul_(decay).add_(new.detach(), alpha=1.0 - decay)
+        for avg, new in zip(self.model.buffers(), model.buffers()):
+            avg.copy_(new)
+        self.step += 1
+        return decay
+
+    def state_dict(self) -> dict:
+        """Return the averaged weights and the step counter."""
+        return {"model": self.model.state_dict(), "step": self.step}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what `state_dict` returned."""
+        self.model.load_state_dict(state["model"])
+        self.step = int(state["step"])

@@ -1,0 +1,142 @@
+"""The conditional 1-D temporal U-Net of Diffusion Policy / DP3, with k scalar time inputs and
+taps on the outputs of its down levels (the features the dispersive loss acts on)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+class SinusoidalEmbedding(nn.Module):
+    """Sinusoidal embedding of a scalar time (B,) -> (B, dim)."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.dim = dim
+
+    def forward(self, t: torch.Tensor) -> torch.Tensor:
+        half = self.dim // 2
+        freqs = torch.exp(
+            torch.arange(half, device=t.device, dtype=t.dtype) * (-math.log(10000.0) / (half - 1))
+        )
+        angles = t[:, None] * freqs[None, :]
+        return torch.cat([angles.sin(), angles.cos()], dim=-1)
+
+
+class Conv1dBlock(nn.Sequential):
+    """Conv1d -> GroupNorm -> Mish."""
+
+    def __init__(self, c_in: int, c_out: int, kernel: int, groups: int) -> None:
+        super().__init__(
+            nn.Conv1d(c_in, c_out, kernel, padding=kernel // 2),
+            nn.GroupNorm(groups, c_out),
+            nn.Mish(),
+        )
+
+
+class ResidualBlock(nn.Module):
+    """Two conv blocks with FiLM (per-channel scale and bias from the condition) between them."""
+
+    def __init__(self, c_in: int, c_out: int, cond_dim: int, kernel: int, groups: int) -> None:
+        super().__init__()
+        self.block1 = Conv1dBlock(c_in, c_out, kernel, groups)
+        self.block2 = Conv1dBlock(c_out, c_out, kernel, groups)
+        self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, 2 * c_out))
+        self.skip = nn.Conv1d(c_in, c_out, 1) if c_in != c_out else nn.Identity()
+
+    def forward(self, x: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        scale, bias = self.film(cond).unsqueeze(-1).chunk(2, dim=1)
+        out = self.block1(x) * scale + bias
+        return self.block2(out) + self.skip(x)
+
+
+class ConditionalUnet1D(nn.Module):
+    """U-Net over the time axis of an action sequence, conditioned on k times and a vector.
+
+    `forward(sample (B, H, Da), times (B, k), cond (B, C), return_features=False)` returns the
+    output (B, H, Da), and with `return_features` also the list of down-level outputs taken
+    before each downsample (one tensor (B, C_l, H_l) per level that is followed by one).
+    """
+
+    def __init__(
+        self,
+        input_dim: int,
+        cond_dim: int,
+        n_times: int = 1,
+        time_embed_dim: int = 128,
+        down_dims: tuple[int, ...] = (512, 1024, 2048),
+        kernel_size: int = 5,
+        n_groups: int = 8,
+        blocks_per_level: int = 2,
+        mid_blocks: int = 2,
+    ) -> None:
+        super().__init__()
+        self.n_times = n_times
+        self.time_embed = SinusoidalEmbedding(time_embed_dim)
+        self.time_mlp = nn.Sequential(
+            nn.Linear(n_times * time_embed_dim, 4 * time_embed_dim),
+            nn.Mish(),
+            nn.Linear(4 * time_embed_dim, time_embed_dim),
+        )
+        film_dim = time_embed_dim + cond_dim
+        dims = [input_dim, *down_dims]
+        levels = list(zip(dims[:-1], dims[1:]))
+
+        def res(c_in: int, c_out: int) -> ResidualBlock:
+            return ResidualBlock(c_in, c_out, film_dim, kernel_size, n_groups)
+
+        self.down = nn.ModuleList()
+        for i, (c_in, c_out) in enumerate(levels):
+            blocks = nn.ModuleList(
+                [res(c_in, c_out)] + [res(c_out, c_out) for _ in range(blocks_per_level - 1)]
+            )
+            last = i == len(levels) - 1
+            sample = nn.Identity() if last else nn.Conv1d(c_out, c_out, 3, stride=2, padding=1)
+            self.down.append(nn.ModuleList([blocks, sample]))
+        self.n_taps = len(levels) - 1
+        self.mid = nn.ModuleList([res(dims[-1], dims[-1]) for _ in range(mid_blocks)])
+        self.up = nn.ModuleList()
+        for c_in, c_out in reversed(levels[1:]):
+            blocks = nn.ModuleList(
+                [res(2 * c_out, c_in)] + [res(c_in, c_in) for _ in range(blocks_per_level - 1)]
+            )
+            sample = nn.ConvTranspose1d(c_in, c_in, 4, stride=2, padding=1)
+            self.up.append(nn.ModuleList([blocks, sample]))
+        self.final = nn.Sequential(
+            Conv1dBlock(down_dims[0], down_dims[0], kernel_size, n_groups),
+            nn.Conv1d(down_dims[0], input_dim, 1),
+        )
+
+    def forward(
+        self,
+        sample: torch.Tensor,
+        times: torch.Tensor,
+        cond: torch.Tensor,
+        return_features: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, list[torch.Tensor]]:
+        if times.dim() == 1:
+            times = times[:, None]
+        b = sample.shape[0]
+        temb = self.time_embed(times.reshape(-1)).reshape(b, -1)
+        film = torch.cat([self.time_mlp(temb), cond], dim=-1)
+        x = sample.transpose(1, 2)
+        skips: list[torch.Tensor] = []
+        features: list[torch.Tensor] = []
+        for i, (blocks, downsample) in enumerate(self.down):
+            for block in blocks:
+                x = block(x, film)
+            skips.append(x)
+            if i < self.n_taps:
+                features.append(x)
+            x = downsample(x)
+        for block in self.mid:
+            x = block(x, film)
+        for blocks, upsample in self.up:
+            x = torch.cat([x, skips.pop()], dim=1)
+            for block in blocks:
+                x = block(x, film)
+            x = upsample(x)
+        out = self.final(x).transpose(1, 2)
+        return (out, features) if return_features else out

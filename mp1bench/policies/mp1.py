@@ -1,0 +1,189 @@
+"""MP1: a one-step policy trained as a conditional MeanFlow with a CFG-aware target and the
+dispersive loss on the U-Net's down-level features (paper's Method section; FACTS.md says
+which values come from the released code)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+from torch.func import jvp
+
+from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
+from mp1bench.nn.dispersive import dispersive_loss
+from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
+from mp1bench.policy import Shapes
+
+UFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class MP1Config(UnetPolicyConfig):
+    """MP1's hyper-parameters; defaults are the paper's, or the released code's where it is silent.
+
+    `share_r_equals_t` is the fraction of each batch whose interval is empty (r = t: plain flow
+    matching samples); the released code calls it `flow_ratio`, and the paper's text calls its
+    complement the flow ratio.
+    """
+
+    time_scale: float = 100.0
+    share_r_equals_t: float = 0.5
+    time_mu: float = -0.4
+    time_sigma: float = 1.0
+    time_input: str = "t_r"  # the net sees (t, r), or "t_delta": (t, t - r) as MeanFlow upstream
+    cfg_scale: float = 2.0  # w; 1 turns guidance off
+    cfg_form: str = "released"  # "released": u(z,t,t|c) no grad; "null": learned null condition
+    cond_drop_prob: float = 0.1  # share of samples trained on the null condition ("null" form)
+    adaptive_power: float = 0.5  # loss weight 1 / (d + adaptive_eps)^p, stop-gradient
+    adaptive_eps: float = 1e-3
+    dispersive: bool = True
+    dispersive_weight: float = 0.5  # lambda
+    dispersive_tau: float = 1.0
+    dispersive_scale: str = "batch_max"  # or "none": the paper's unscaled distances
+    nfe: int = field(default=1, metadata=INFERENCE_ONLY)
+
+    def __post_init__(self) -> None:
+        check_range("policy", "share_r_equals_t", self.share_r_equals_t, 0.0, 1.0)
+        check_range("policy", "cond_drop_prob", self.cond_drop_prob, 0.0, 1.0)
+        check_choice("policy", "time_input", self.time_input, ("t_r", "t_delta"))
+        check_choice("policy", "cfg_form", self.cfg_form, ("released", "null"))
+        check_choice("policy", "dispersive_scale", self.dispersive_scale, ("batch_max", "none"))
+        check_range("policy", "nfe", self.nfe, 1, 1000)
+
+
+def sample_times(
+    b: int, cfg: MP1Config, device: torch.device, dtype: torch.dtype, generator=None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Return (r, t), each (b,): two logit-normal draws, t the larger, r the smaller, and a
+    `share_r_equals_t` fraction of the batch with r set to t."""
+    normal = torch.randn((2, b), generator=generator, device=device, dtype=dtype)
+    draws = torch.sigmoid(normal * cfg.time_sigma + cfg.time_mu)
+    t, r = draws.max(0).values, draws.min(0).values
+    n_equal = int(round(cfg.share_r_equals_t * b))
+    order = torch.randperm(b, generator=generator, device=device)
+    equal = torch.zeros(b, dtype=torch.bool, device=device)
+    equal[order[:n_equal]] = True
+    return torch.where(equal, t, r), t
+
+
+def meanflow_target(
+    u_fn: Callable, z: torch.Tensor, r: torch.Tensor, t: torch.Tensor, v: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, object]:
+    """Return (u, u_tgt, aux): u = u_fn(z, r, t) with its graph, and the MeanFlow target
+    u_tgt = v - (t - r) (v . d_z u + d_t u), detached, from one forward-mode JVP with tangents
+    (v, 1, 0) for (z, t, r). `u_fn` returns (u, aux)."""
+
+    def fn(z_: torch.Tensor, t_: torch.Tensor, r_: torch.Tensor):
+        return u_fn(z_, r_, t_)
+
+    u, dudt, aux = jvp(fn, (z, t, r), (v, torch.ones_like(t), torch.zeros_like(r)), has_aux=True)
+    gap = (t - r).reshape(-1, *([1] * (z.dim() - 1)))
+    return u, (v - gap * dudt).detach(), aux
+
+
+def adaptive_loss(u: torch.Tensor, target: torch.Tensor, power: float, eps: float) -> torch.Tensor:
+    """Return mean_b of d_b / sg(d_b + eps)^power, d_b the per-sample mean squared error."""
+    d = (u - target).pow(2).flatten(1).mean(1)
+    return (d / (d.detach() + eps).pow(power)).mean()
+
+
+class MeanFlow:
+    """The MP1 objective and sampler over any net(sample, times (B, 2), cond, return_features)."""
+
+    def __init__(self, cfg: MP1Config, net: Callable, null_cond: nn.Parameter | None) -> None:
+        self.cfg = cfg
+        self.net = net
+        self.null_cond = null_cond
+
+    def times(self, r: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        """Return the (B, 2) time input the net sees for the interval [r, t]."""
+        second = r if self.cfg.time_input == "t_r" else t - r
+        return torch.stack([t, second], dim=-1)
+
+    def u(self, z: torch.Tensor, r: torch.Tensor, t: torch.Tensor, cond: torch.Tensor):
+        """Return the average velocity u(z, r, t | cond)."""
+        return self.net(z, self.times(r, t), cond)
+
+    def loss(self, x: torch.Tensor, cond: torch.Tensor, generator=None):
+        """Return (loss, logs) for clean normalised samples x (B, ...) under cond (B, C)."""
+        cfg = self.cfg
+        b = x.shape[0]
+        e = torch.randn(x.shape, generator=generator, device=x.device, dtype=x.dtype)
+        r, t = sample_times(b, cfg, x.device, x.dtype, generator)
+        bcast = (-1, *([1] * (x.dim() - 1)))
+        z = (1 - t.reshape(bcast)) * x + t.reshape(bcast) * e
+        v = e - x
+        guided = cfg.cfg_scale != 1.0
+        if cfg.cfg_form == "null":
+            drop = torch.rand(b, generator=generator, device=x.device) < cfg.cond_drop_prob
+            null = self.null_cond.expand_as(cond)
+            cond = torch.where(drop[:, None], null, cond)
+        if guided:
+            with torch.no_grad():
+                ref = cond if cfg.cfg_form == "released" else self.null_cond.expand_as(cond)
+                u_ref = self.u(z, t, t, ref)
+            v_tilde = cfg.cfg_scale * v + (1 - cfg.cfg_scale) * u_ref
+            if cfg.cfg_form == "null":  # samples trained unconditionally keep the plain velocity
+                v_tilde = torch.where(drop.reshape(bcast), v, v_tilde)
+        else:
+            v_tilde = v
+
+        def u_fn(z_, r_, t_):
+            return self.net(z_, self.times(r_, t_), cond, return_features=True)
+
+        u, target, features = meanflow_target(u_fn, z, r, t, v_tilde)
+        mf = adaptive_loss(u, target, cfg.adaptive_power, cfg.adaptive_eps)
+        logs = {"loss_meanflow": mf.item(), "mse": (u - target).pow(2).mean().item()}
+        total = mf
+        if cfg.dispersive and cfg.dispersive_weight and features:
+            disp = sum(
+                dispersive_loss(f, cfg.dispersive_tau, cfg.dispersive_scale) for f in features
+            )
+            term = cfg.dispersive_weight * disp
+            grads = torch.autograd.grad(term, features, retain_graph=True, allow_unused=True)
+            norm = torch.sqrt(sum(g.pow(2).sum() for g in grads if g is not None))
+            logs["loss_dispersive"] = disp.item()
+            logs["dispersive_grad_norm"] = norm.item()
+            total = total + term
+        logs["loss"] = total.item()
+        return total, logs
+
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor, nfe: int) -> torch.Tensor:
+        """Return samples from noise at t=1 in `nfe` steps: z_r = z_t - (t - r) u(z_t, r, t)."""
+        z = noise
+        b = noise.shape[0]
+        bcast = (-1, *([1] * (noise.dim() - 1)))
+        for k in range(nfe):
+            t = torch.full((b,), 1.0 - k / nfe, device=z.device, dtype=z.dtype)
+            r = torch.full((b,), 1.0 - (k + 1) / nfe, device=z.device, dtype=z.dtype)
+            z = z - (t - r).reshape(bcast) * self.u(z, r, t, cond)
+        return z
+
+
+class MP1Policy(UnetPolicy):
+    """MP1 on the shared encoder and U-Net: MeanFlow training, one network evaluation to act."""
+
+    name = "mp1"
+    config_class = MP1Config
+    n_times = 2
+
+    def __init__(self, config: MP1Config, shapes: Shapes) -> None:
+        super().__init__(config, shapes)
+        self.null_cond = (
+            nn.Parameter(torch.zeros(1, self.encoder.out_dim))
+            if config.cfg_form == "null"
+            else None
+        )
+        self.meanflow = MeanFlow(config, self.net, self.null_cond)
+
+    @property
+    def nfe(self) -> int:
+        return self.config.nfe
+
+    def loss(self, action: torch.Tensor, cond: torch.Tensor):
+        return self.meanflow.loss(action, cond)
+
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        return self.meanflow.sample(cond, noise, self.config.nfe)

@@ -1,0 +1,63 @@
+"""The Policy interface every method implements, and the shapes a policy is built for."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+from torch import nn
+
+from mp1bench.nn.normalizer import MinMaxNormalizer
+
+Batch = dict[str, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class Shapes:
+    """Sizes of a task's data that a policy's networks are built for."""
+
+    num_points: int
+    agent_pos_dim: int
+    action_dim: int
+    horizon: int = 4
+    n_obs_steps: int = 2
+    n_action_steps: int = 3
+
+
+class Policy(nn.Module, ABC):
+    """A trainable, sampleable point-cloud policy.
+
+    Subclasses set `name` and `config_class` (a frozen dataclass of hyper-parameters) and are
+    registered under the `mp1bench.policies` entry-point group.
+    """
+
+    name: ClassVar[str]
+    config_class: ClassVar[type]
+
+    def __init__(self, config: Any, shapes: Shapes) -> None:
+        super().__init__()
+        self.config = config
+        self.shapes = shapes
+        self.normalizer = MinMaxNormalizer(
+            {"point_cloud": 3, "agent_pos": shapes.agent_pos_dim, "action": shapes.action_dim}
+        )
+
+    def set_normalizer(self, normalizer: MinMaxNormalizer) -> None:
+        """Copy the fitted statistics of `normalizer` into this policy."""
+        self.normalizer.load_state_dict(normalizer.state_dict())
+
+    @abstractmethod
+    def compute_loss(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
+        """Return (scalar loss, logs of floats) for a batch of `point_cloud (B, To, N, 3)`,
+        `agent_pos (B, To, Ds)`, `action (B, H, Da)` in data units."""
+
+    @abstractmethod
+    def predict_action(self, obs: Batch) -> torch.Tensor:
+        """Return actions (B, n_action_steps, Da) in env units for an observation window."""
+
+    @property
+    @abstractmethod
+    def nfe(self) -> int:
+        """Return the network evaluations one `predict_action` call makes."""

@@ -1,0 +1,92 @@
+"""Lazy discovery of policies and task suites from the `mp1bench.policies` and `mp1bench.tasks`
+entry-point groups; built-in plugins register exactly as a third-party package would."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any
+
+from mp1bench.errors import UserError
+
+POLICY_GROUP = "mp1bench.policies"
+TASK_GROUP = "mp1bench.tasks"
+
+
+@dataclass(frozen=True)
+class Registry:
+    """Names of one entry-point group, each mapped to a "module:object" target imported on use."""
+
+    group: str
+    kind: str
+
+    def targets(self) -> dict[str, str]:
+        """Return {name: "module:object"} for every installed entry point of the group."""
+        return {ep.name: ep.value for ep in metadata.entry_points(group=self.group)}
+
+    def names(self) -> list[str]:
+        """Return the sorted known names."""
+        return sorted(self.targets())
+
+    def load(self, name: str) -> Any:
+        """Import and return the object registered as `name`.
+
+        Raises UserError (listing the known names and the closest one) for an unknown name, and
+        for a registered target that fails to import.
+        """
+        for ep in metadata.entry_points(group=self.group):
+            if ep.name == name:
+                try:
+                    return ep.load()
+                except Exception as exc:  # a broken plugin is the user's environment to fix
+                    raise UserError(
+                        f"{self.kind} {name!r} ({ep.value}) failed to import: "
+                        f"{type(exc).__name__}: {exc}"
+                    ) from exc
+        raise UserError(unknown_name_message(self.kind, name, self.names()))
+
+
+def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
+    """Return a one-line message for an unknown name, suggesting the closest known one."""
+    close = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    listing = ", ".join(known) if known else "(none installed)"
+    return f"unknown {kind} {name!r}.{hint} Known: {listing}"
+
+
+POLICIES = Registry(POLICY_GROUP, "policy")
+TASK_SUITES = Registry(TASK_GROUP, "task suite")
+
+
+def get_policy_class(name: str) -> type:
+    """Return the Policy class registered under `name` (raises UserError if unknown)."""
+    return POLICIES.load(name)
+
+
+def get_suite(name: str) -> Any:
+    """Return the TaskSuite registered under `name` (raises UserError if unknown)."""
+    return TASK_SUITES.load(name)
+
+
+def all_suites() -> dict[str, Any]:
+    """Return every installed task suite by name (each imported)."""
+    return {name: TASK_SUITES.load(name) for name in TASK_SUITES.names()}
+
+
+def find_task(task: str) -> tuple[Any, Any]:
+    """Return (suite, catalogue row) of the task named `task` in any installed suite.
+
+    Raises UserError naming the closest known task when no suite has it.
+    """
+    known: list[str] = []
+    for suite in all_suites().values():
+        names = suite.task_names()
+        if task in names:
+            return suite, suite.task_info(task)
+        known.extend(names)
+    close = difflib.get_close_matches(task, known, n=1, cutoff=0.5)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise UserError(
+        f"unknown task {task!r}.{hint} See `mp1bench list tasks` for the {len(known)} known tasks"
+    )

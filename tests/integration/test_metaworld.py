@@ -1,0 +1,70 @@
+"""End-to-end tests of the Meta-World suite: point clouds from real renders, demo generation."""
+
+import numpy as np
+import pytest
+
+from mp1bench.data import demos
+from mp1bench.data.store import read_store
+from mp1bench.errors import UserError
+from tasks.metaworld import SUITE
+
+
+def test_catalogue_has_the_papers_split():
+    names = SUITE.task_names()
+    assert len(names) == 50 and "door-open" in names
+    counts: dict[str, int] = {}
+    for name in names:
+        info = SUITE.task_info(name)
+        counts[info.difficulty] = counts.get(info.difficulty, 0) + 1
+        assert info.in_table1 == (info.difficulty != "outside_table1")
+    assert counts == {"easy": 21, "medium": 4, "hard": 4, "very_hard": 5, "outside_table1": 16}
+    with pytest.raises(UserError, match="door-open"):
+        SUITE.task_info("door-opn")
+
+
+@pytest.mark.slow
+def test_pick_place_cloud_sees_the_object():
+    info = SUITE.task_info("pick-place")
+    env = SUITE.make_env("pick-place", seed=3, num_points=512)
+    try:
+        for seed in (None, 11):
+            obs, _ = env.reset(seed=seed)
+            pc, agent = obs["point_cloud"], obs["agent_pos"]
+            assert pc.shape == (512, 3) and pc.dtype == np.float32
+            assert agent.shape == (9,) and agent.dtype == np.float32
+            assert np.all(pc >= np.array(info.crop_min) - 1e-6)
+            assert np.all(pc <= np.array(info.crop_max) + 1e-6)
+            mw = env.unwrapped_mw
+            np.testing.assert_allclose(agent[:3], mw.tcp_center, atol=1e-5)
+            # the puck is a cylinder (radius 2 cm, half-height 2 cm): its visible top centre
+            half_height = mw.model.geom_size[mw.model.geom("objGeom").id][1]
+            top = mw._get_pos_objects()[:3] + np.array([0.0, 0.0, half_height])
+            assert np.linalg.norm(pc - top, axis=1).min() < 0.02
+        obs, reward, terminated, truncated, info_ = env.step(np.zeros(4))
+        assert isinstance(info_["success"], bool) and not terminated and not truncated
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_generate_demos_writes_successful_episodes_once(tmp_path, monkeypatch):
+    path = demos.generate_demos("reach", n=2, points=128, seed=1, root=tmp_path, progress=False)
+    assert path == tmp_path / "metaworld" / "reach" / "n2_p128_s1.zarr"
+    store = read_store(path)
+    assert store.n_episodes == 2 and store.n_steps == 400
+    assert store.arrays["point_cloud"].shape == (400, 128, 3)
+    assert store.arrays["agent_pos"].shape == (400, 9)
+    assert store.arrays["action"].shape == (400, 4)
+    assert store.attrs["success"] == [True, True]
+    assert min(store.attrs["success_steps"]) >= demos.MIN_SUCCESS_STEPS
+    seeds = store.attrs["seeds"]
+    assert all(s % 2 == 0 for s in seeds)
+    assert all(demos.eval_seed(1, e) not in seeds for e in range(100))
+    stamp = path.stat().st_mtime_ns
+
+    def fail(*args, **kwargs):
+        raise AssertionError("regenerated")
+
+    monkeypatch.setattr(demos, "record_episode", fail)
+    assert demos.generate_demos("reach", 2, 128, 1, root=tmp_path, progress=False) == path
+    assert path.stat().st_mtime_ns == stamp

@@ -1,0 +1,52 @@
+"""Overrides are type-checked; errors are one line with exit status 2; run ids are stable."""
+
+import dataclasses
+
+import pytest
+
+from mp1bench.cli import main
+from mp1bench.config import TrainConfig, apply_overrides, make_spec
+from mp1bench.errors import UserError
+from mp1bench.policies.mp1 import MP1Config
+
+
+def test_overrides_apply_and_keep_types():
+    cfg = apply_overrides(MP1Config(), ["share_r_equals_t=0.25", "down_dims=[8,16]", "dispersive=false"])
+    assert cfg.share_r_equals_t == 0.25 and cfg.down_dims == (8, 16) and cfg.dispersive is False
+    assert isinstance(cfg, MP1Config) and dataclasses.is_dataclass(cfg)
+
+
+@pytest.mark.parametrize(
+    "item",
+    ["lrr=3", "cfg_scale=abc", "nfe=1.5", "cfg_form=foo", "share_r_equals_t=2", "noequals"],
+)
+def test_bad_overrides_raise_user_error(item):
+    with pytest.raises(UserError):
+        apply_overrides(MP1Config(), [item])
+
+
+@pytest.mark.parametrize("item", ["lrr=3", "cfg_scale=abc"])
+def test_cli_bad_override_is_one_line_exit_2(item, capsys):
+    assert main(["config", "mp1", item]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("mp1bench: error:")
+    assert item.split("=")[0] in err
+
+
+def test_cli_unknown_policy_suggests_closest(capsys):
+    assert main(["config", "mp2"]) == 2
+    assert "Did you mean 'mp1'?" in capsys.readouterr().err
+
+
+def test_run_id_is_stable_and_ignores_inference_only_fields():
+    a = make_spec("mp1", "reach", 0, "smoke", MP1Config(), TrainConfig())
+    b = make_spec("mp1", "reach", 0, "smoke", MP1Config(nfe=4), TrainConfig(device="cpu"))
+    c = make_spec("mp1", "reach", 0, "smoke", MP1Config(cfg_scale=1.0), TrainConfig())
+    assert a.run_id == b.run_id and len(a.run_id) == 12
+    assert a.run_id != c.run_id
+    assert a.canonical() == make_spec("mp1", "reach", 0, "smoke", MP1Config(), TrainConfig()).canonical()
+
+
+def test_train_config_validates():
+    with pytest.raises(UserError):
+        apply_overrides(TrainConfig(), ["n_action_steps=4"])

@@ -56,6 +56,35 @@ def _cmd_demos(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from mp1bench.profiles import resolve
+    from mp1bench.store import RunDir
+    from mp1bench.train import NonFiniteLoss, Preempted, train
+
+    spec, _, _, prof = resolve(args.method, args.task, args.seed, args.profile, args.overrides)
+    run = RunDir.of(spec.run_id, args.results)
+    print(f"run {spec.run_id}: {run.path}", flush=True)
+    try:
+        summary = train(spec, results=args.results, data=args.data, runtime=args.runtime)
+    except NonFiniteLoss as exc:
+        print(f"mp1bench: run failed: {exc} (see {run.error})", file=sys.stderr)
+        return 1
+    except Preempted as exc:
+        print(f"mp1bench: stopped: {exc}; run the same command again to resume", file=sys.stderr)
+        return 3
+    rates = ", ".join(
+        f"{e}:{r:.2f}" for e, r in zip(summary["eval_epochs"], summary["success_rates"])
+    )
+    print(
+        f"{spec.method} on {spec.task} seed {spec.seed} [{prof.name} profile"
+        f"{'' if prof.is_paper else ', reduced: not comparable to the paper'}]: "
+        f"top-5 success {summary['top5_mean']:.3f}, final {summary['final']:.3f}; "
+        f"per-epoch success {rates}; {summary['infer_ms_median']:.1f} ms per action chunk; "
+        f"{summary['wall_s']:.0f} s"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every sub-command."""
     parser = _Parser(prog="mp1bench", description=__doc__)
@@ -71,6 +100,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("method")
     p.add_argument("overrides", nargs="*", metavar="key=value")
     p.set_defaults(func=_cmd_config)
+
+    p = sub.add_parser("train", help="train and evaluate one method on one task")
+    p.add_argument("method")
+    p.add_argument("task")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--profile", default="smoke", help="smoke | cpu | paper | path/to/profile.toml")
+    p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
+    p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
+    p.add_argument(
+        "--runtime",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="inference-only setting (device, nfe, ddim_steps), not part of the run id",
+    )
+    p.add_argument("overrides", nargs="*", metavar="key=value")
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("demos", help="generate expert demonstrations for a task")
     p.add_argument("task")

@@ -56,17 +56,16 @@ def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what:
     cfg = OmegaConf.structured(base)
     OmegaConf.set_readonly(cfg, False)
     if isinstance(overrides, Mapping):
-        items = [(k, v) for k, v in overrides.items()]
-        dotlists = [[f"{k}={json.dumps(v) if not isinstance(v, str) else v}"] for k, v in items]
-        labels = [f"{k}={v}" for k, v in items]
+        updates = [({k: _plain(v)}, f"{k}={v}") for k, v in overrides.items()]
     else:
-        pairs = parse_overrides(overrides)
-        dotlists = [[f"{k}={v}"] for k, v in pairs]
-        labels = [f"{k}={v}" for k, v in pairs]
+        updates = [
+            (OmegaConf.from_dotlist([f"{k}={v}"]), f"{k}={v}")
+            for k, v in parse_overrides(overrides)
+        ]
     name = what or type(base).__name__
-    for dotlist, label in zip(dotlists, labels):
+    for update, label in updates:
         try:
-            cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotlist))
+            cfg = OmegaConf.merge(cfg, update)
         except ConfigKeyError as exc:
             key = label.partition("=")[0]
             names = [f.name for f in dataclasses.fields(base)]
@@ -82,6 +81,10 @@ def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what:
         return OmegaConf.to_object(cfg)  # type: ignore[return-value]
     except OmegaConfBaseException as exc:
         raise UserError(f"bad config for {name}: {str(exc).splitlines()[0]}") from exc
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def to_dict(obj: Any) -> Any:
@@ -125,6 +128,7 @@ class TrainConfig:
     ema_power: float = 0.75
     ema_max: float = 0.9999
     n_demos: int = 10
+    demo_seed: int = 0  # every training seed uses the same demos, as the paper does
     num_points: int = 512
     horizon: int = 4
     n_obs_steps: int = 2

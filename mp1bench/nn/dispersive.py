@@ -20,7 +20,7 @@ def dispersive_loss(
     b = z.shape[0]
     sq = (z * z).sum(1)
     dist = (sq[:, None] + sq[None, :] - 2.0 * z @ z.T).clamp_min(0.0)
-    dist = dist * (1.0 - torch.eye(b, device=z.device, dtype=z.dtype))  # exact zeros on the diagonal
+    dist = dist * (1.0 - torch.eye(b, device=z.device, dtype=z.dtype))  # exact zero diagonal
     if scale == "batch_max":
         dist = dist / dist.detach().max().clamp_min(1e-12)
     elif scale != "none":

@@ -1,0 +1,108 @@
+"""Run profiles (smoke, cpu, paper) as data: a profile only changes numbers, never code."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mp1bench.config import RunSpec, TrainConfig, apply_overrides, make_spec, parse_overrides
+from mp1bench.errors import UserError
+
+HERE = Path(__file__).parent
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A named set of train and policy settings, with the ways it deviates from the paper."""
+
+    name: str
+    description: str
+    deviations: tuple[str, ...]
+    train: dict[str, Any] = field(default_factory=dict)
+    policy: dict[str, dict[str, Any]] = field(default_factory=dict)  # "all" or a method name
+    suite: dict[str, dict[str, Any]] = field(default_factory=dict)  # suite -> {"train": {...}}
+
+    @property
+    def is_paper(self) -> bool:
+        """Return True for the paper's own protocol (no deviations)."""
+        return not self.deviations
+
+
+def profile_names() -> list[str]:
+    """Return the built-in profile names."""
+    return sorted(p.stem for p in HERE.glob("*.toml"))
+
+
+def load_profile(name: str) -> Profile:
+    """Return the built-in profile `name`, or the profile in the TOML file at path `name`.
+
+    Raises UserError for an unknown name or an unreadable file.
+    """
+    path = Path(name) if name.endswith(".toml") else HERE / f"{name}.toml"
+    if not path.exists():
+        raise UserError(f"unknown profile {name!r}; known: {', '.join(profile_names())}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"profile {path} is not valid TOML: {exc}") from exc
+    return Profile(
+        name=path.stem,
+        description=data.get("description", ""),
+        deviations=tuple(data.get("deviations", ())),
+        train=data.get("train", {}),
+        policy=data.get("policy", {}),
+        suite=data.get("suite", {}),
+    )
+
+
+def split_overrides(items: list[str], policy_cls: type) -> tuple[list[str], list[str]]:
+    """Return (train, policy) overrides from `train.k=v`, `policy.k=v` or bare `k=v` items
+    (a bare key goes where it is a field). Raises UserError for a key that is in neither."""
+    train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
+    policy_keys = {f.name for f in dataclasses.fields(policy_cls.config_class)}
+    train, policy = [], []
+    for key, value in parse_overrides(items):
+        scope, _, bare = key.partition(".")
+        if scope in ("train", "policy") and bare:
+            (train if scope == "train" else policy).append(f"{bare}={value}")
+        elif key in train_keys:
+            train.append(f"{key}={value}")
+        elif key in policy_keys:
+            policy.append(f"{key}={value}")
+        else:
+            import difflib
+
+            close = difflib.get_close_matches(key, sorted(train_keys | policy_keys), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise UserError(
+                f"unknown key {key!r}: not a train setting nor a {policy_cls.name} setting.{hint}"
+            )
+    return train, policy
+
+
+def resolve(
+    method: str, task: str, seed: int, profile: str, overrides: list[str] | None = None
+) -> tuple[RunSpec, Any, TrainConfig, Profile]:
+    """Return (spec, policy config, train config, profile) for one run.
+
+    Precedence: config defaults < profile < profile's suite section < command-line overrides.
+    Raises UserError for an unknown method, task, profile, key or value.
+    """
+    from mp1bench.registry import find_task, get_policy_class
+
+    cls = get_policy_class(method)
+    suite, _ = find_task(task)
+    prof = load_profile(profile)
+    train_items, policy_items = split_overrides(list(overrides or []), cls)
+    train_base = {**prof.train, **prof.suite.get(suite.name, {}).get("train", {})}
+    train = apply_overrides(TrainConfig(), train_base, what=f"profile {prof.name} [train]")
+    train = apply_overrides(train, train_items, what="train")
+    policy_fields = {f.name for f in dataclasses.fields(cls.config_class)}
+    shared = {k: v for k, v in prof.policy.get("all", {}).items() if k in policy_fields}
+    pcfg = apply_overrides(cls.config_class(), shared, what=f"profile {prof.name} [policy.all]")
+    pcfg = apply_overrides(pcfg, prof.policy.get(method, {}), what=f"profile [policy.{method}]")
+    pcfg = apply_overrides(pcfg, policy_items, what=f"policy {method}")
+    return make_spec(method, task, seed, prof.name, pcfg, train), pcfg, train, prof

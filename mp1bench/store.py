@@ -1,0 +1,141 @@
+"""The results store: results/runs/<run_id>/{spec.json, evals.jsonl, summary.json, ckpt.pt};
+every write is atomic, so a crash leaves either the old file or the new one."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from mp1bench.errors import UserError
+
+
+def results_root(root: str | Path | None = None) -> Path:
+    """Return the results root: `root`, else $MP1BENCH_RESULTS, else ./results."""
+    return Path(root if root is not None else os.environ.get("MP1BENCH_RESULTS", "results"))
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write `obj` as indented JSON, atomically."""
+    write_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+
+
+def read_json(path: Path) -> Any:
+    """Return the JSON in `path`; raise UserError naming the file if it is corrupt."""
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{path} is not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+
+
+def append_jsonl(path: Path, record: dict[str, Any]) -> None:
+    """Append one JSON line and fsync it; a torn last line is dropped by `read_jsonl`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = json.dumps(record, sort_keys=True, allow_nan=True)
+    with open(path, "ab") as f:
+        if f.tell() > 0:  # repair a torn last line left by a crash mid-write
+            with open(path, "rb") as r:
+                r.seek(-1, os.SEEK_END)
+                if r.read(1) != b"\n":
+                    f.write(b"\n")
+        f.write(line.encode() + b"\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """Return the records of a JSON-lines file, skipping a torn (unparseable) line."""
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """The folder of one run and the names of the files in it."""
+
+    path: Path
+
+    @classmethod
+    def of(cls, run_id: str, root: str | Path | None = None) -> RunDir:
+        """Return the folder of `run_id` under <root>/runs."""
+        return cls(results_root(root) / "runs" / run_id)
+
+    spec = property(lambda self: self.path / "spec.json")
+    evals = property(lambda self: self.path / "evals.jsonl")
+    train_log = property(lambda self: self.path / "train_log.jsonl")
+    summary = property(lambda self: self.path / "summary.json")
+    error = property(lambda self: self.path / "error.json")
+    ckpt = property(lambda self: self.path / "ckpt.pt")
+    extra_evals = property(lambda self: self.path / "evals")
+
+    @property
+    def done(self) -> bool:
+        """Return True when summary.json exists (the run finished)."""
+        return self.summary.exists()
+
+    def read_evals(self) -> list[dict[str, Any]]:
+        """Return the in-training evaluation records, one per epoch (first record wins)."""
+        seen: dict[int, dict[str, Any]] = {}
+        for rec in read_jsonl(self.evals):
+            seen.setdefault(int(rec["epoch"]), rec)
+        return [seen[e] for e in sorted(seen)]
+
+    def save_checkpoint(self, state: dict[str, Any]) -> None:
+        """Write a checkpoint atomically."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".ckpt.", suffix=".tmp")
+        os.close(fd)
+        try:
+            torch.save(state, tmp)
+            os.replace(tmp, self.ckpt)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def load_checkpoint(self) -> dict[str, Any] | None:
+        """Return the last checkpoint (loaded with weights_only=True), or None if absent."""
+        if not self.ckpt.exists():
+            return None
+        try:
+            return torch.load(self.ckpt, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise UserError(f"checkpoint {self.ckpt} is unreadable ({exc}); delete it") from exc
+
+
+def iter_runs(root: str | Path | None = None) -> Iterator[RunDir]:
+    """Yield every run folder under <root>/runs that has a spec.json."""
+    base = results_root(root) / "runs"
+    if base.exists():
+        for p in sorted(base.iterdir()):
+            if (p / "spec.json").exists():
+                yield RunDir(p)

@@ -1,0 +1,353 @@
+"""The one training loop for every policy: AdamW, cosine schedule with warm-up, EMA weights for
+every evaluation, periodic evaluation, atomic checkpoints, resume, and failure records."""
+
+from __future__ import annotations
+
+import logging
+import math
+import platform
+import signal
+import time
+import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from mp1bench import registry
+from mp1bench.config import RunSpec, TrainConfig, apply_overrides, to_dict
+from mp1bench.errors import UserError
+from mp1bench.nn.ema import EMA
+from mp1bench.nn.normalizer import MinMaxNormalizer
+from mp1bench.policy import Shapes
+from mp1bench.store import RunDir, append_jsonl, read_json, write_json
+
+log = logging.getLogger(__name__)
+
+
+class NonFiniteLoss(RuntimeError):
+    """The loss became NaN or infinite; the run stops with error.json."""
+
+
+class Preempted(RuntimeError):
+    """A signal (SIGTERM, SIGUSR2) asked the run to stop; a checkpoint was written."""
+
+
+def eval_epochs(cfg: TrainConfig) -> list[int]:
+    """Return the epochs evaluated: 0, eval_every, 2 eval_every, ..., and the last one.
+
+    Epoch indices run from 0 to `cfg.epochs` inclusive (the released code's 1005-epoch stop
+    evaluates 0, 200, ..., 1000: six evaluations at paper scale).
+    """
+    every = max(1, cfg.eval_every)
+    return sorted(set(range(0, cfg.epochs + 1, every)) | {cfg.epochs})
+
+
+def choose_device(name: str) -> torch.device:
+    """Return the torch device for "auto", "cpu" or "cuda" (UserError if CUDA is absent)."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise UserError("device=cuda asked for, but torch sees no CUDA device")
+    return torch.device(name)
+
+
+def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, TrainConfig]:
+    """Return (policy config, train config) rebuilt from a spec; `runtime` holds inference-only
+    overrides (e.g. `device=cuda`, `nfe=2`) that are not part of the spec."""
+    from mp1bench.profiles import split_overrides
+
+    cls = registry.get_policy_class(spec.method)
+    train_rt, policy_rt = split_overrides(list(runtime or []), cls)
+    pcfg = apply_overrides(cls.config_class(), dict(spec.policy), what=f"policy {spec.method}")
+    tcfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
+    return apply_overrides(pcfg, policy_rt), apply_overrides(tcfg, train_rt)
+
+
+@contextmanager
+def stop_signals() -> Iterator[dict[str, int]]:
+    """Record SIGTERM / SIGUSR2 in the yielded dict instead of dying (main thread only)."""
+    flag: dict[str, int] = {}
+    handled = (signal.SIGTERM, signal.SIGUSR2)
+    old = {}
+    try:
+        for sig in handled:
+            old[sig] = signal.signal(sig, lambda s, _f: flag.__setitem__("signal", s))
+    except ValueError:  # not the main thread: signals stay as they are
+        pass
+    try:
+        yield flag
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _where() -> dict[str, Any]:
+    import os
+
+    info = {
+        "host": platform.node(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+    }
+    for key in ("SLURM_JOB_ID", "SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID"):
+        if key in os.environ:
+            info[key.lower()] = os.environ[key]
+    if torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name()
+    return info
+
+
+class Trainer:
+    """Trains one run spec end to end in its run folder (re-entrant: resumes from it)."""
+
+    def __init__(
+        self,
+        spec: RunSpec,
+        results: str | Path | None = None,
+        data: str | Path | None = None,
+        runtime: list[str] | None = None,
+        progress: bool = True,
+    ) -> None:
+        self.spec = spec
+        self.run = RunDir.of(spec.run_id, results)
+        self.data = data
+        self.progress = progress
+        self.pcfg, self.cfg = configs_of(spec, runtime)
+        self.device = choose_device(self.cfg.device)
+
+    def __call__(self) -> dict[str, Any]:
+        """Run (or resume, or return the finished summary of) the spec; returns summary.json."""
+        if self.run.done:
+            return read_json(self.run.summary)
+        self._write_spec()
+        self.run.error.unlink(missing_ok=True)
+        try:
+            return self._train()
+        except (Preempted, KeyboardInterrupt):
+            raise
+        except BaseException as exc:
+            write_json(
+                self.run.error,
+                {
+                    "run_id": self.spec.run_id,
+                    "error": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc(),
+                    "time": datetime.now(UTC).isoformat(),
+                    "where": _where(),
+                },
+            )
+            raise
+
+    def _write_spec(self) -> None:
+        spec = to_dict(self.spec)
+        if self.run.spec.exists():
+            if read_json(self.run.spec).get("spec") != spec:
+                raise UserError(f"{self.run.spec} holds another spec; the run folder is corrupt")
+            return
+        write_json(self.run.spec, {"run_id": self.spec.run_id, "spec": spec})
+
+    def _setup(self):
+        from mp1bench.data.demos import generate_demos
+        from mp1bench.data.sampler import WindowDataset, fit_arrays
+        from mp1bench.data.store import read_store
+
+        cfg, spec = self.cfg, self.spec
+        if cfg.num_threads > 0:
+            torch.set_num_threads(cfg.num_threads)
+        self.suite, self.info = registry.find_task(spec.task)
+        store_path = generate_demos(
+            spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
+        )
+        store = read_store(store_path)
+        self.dataset = WindowDataset(store, cfg.horizon, cfg.n_obs_steps, cfg.n_action_steps)
+        shapes = Shapes(
+            num_points=cfg.num_points,
+            agent_pos_dim=store.arrays["agent_pos"].shape[-1],
+            action_dim=store.arrays["action"].shape[-1],
+            horizon=cfg.horizon,
+            n_obs_steps=cfg.n_obs_steps,
+            n_action_steps=cfg.n_action_steps,
+        )
+        torch.manual_seed(spec.seed)
+        np.random.seed(spec.seed)
+        cls = registry.get_policy_class(spec.method)
+        policy = cls(self.pcfg, shapes)
+        policy.set_normalizer(MinMaxNormalizer.fit(fit_arrays(store)))
+        return policy.to(self.device)
+
+    def _loader(self, epoch: int) -> torch.utils.data.DataLoader:
+        gen = torch.Generator().manual_seed(self.spec.seed * 100_003 + epoch)
+        return torch.utils.data.DataLoader(
+            self.dataset, batch_size=self.cfg.batch_size, shuffle=True, generator=gen
+        )
+
+    def _train(self) -> dict[str, Any]:
+        from diffusers.optimization import get_cosine_schedule_with_warmup
+
+        cfg, spec = self.cfg, self.spec
+        policy = self._setup()
+        opt = torch.optim.AdamW(
+            policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), weight_decay=cfg.weight_decay
+        )
+        steps_per_epoch = math.ceil(len(self.dataset) / cfg.batch_size)
+        sched_epochs = cfg.schedule_epochs or (cfg.epochs + 1)
+        sched = get_cosine_schedule_with_warmup(
+            opt, cfg.warmup_steps, sched_epochs * steps_per_epoch
+        )
+        ema = EMA(policy, cfg.ema_power, cfg.ema_max)
+        start, step, wall_before = 0, 0, 0.0
+        ckpt = self.run.load_checkpoint()
+        if ckpt is not None:
+            policy.load_state_dict(ckpt["policy"])
+            ema.load_state_dict(ckpt["ema"])
+            opt.load_state_dict(ckpt["optimizer"])
+            sched.load_state_dict(ckpt["scheduler"])
+            torch.set_rng_state(ckpt["rng"])
+            start, step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
+            log.info("resuming %s from epoch %d", spec.run_id, start)
+        evals = eval_epochs(cfg)
+        recorded = {r["epoch"] for r in self.run.read_evals()}
+        t0 = time.perf_counter() - wall_before
+        env = None
+        bar = tqdm(
+            range(start, cfg.epochs + 1),
+            desc=f"{spec.method} {spec.task} s{spec.seed}",
+            unit="ep",
+            disable=not self.progress,
+        )
+        try:
+            with stop_signals() as stop:
+                for epoch in bar:
+                    policy.train()
+                    losses = []
+                    for batch in self._loader(epoch):
+                        batch = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+                        loss, logs = policy.compute_loss(batch)
+                        if not torch.isfinite(loss):
+                            raise NonFiniteLoss(
+                                f"loss is {loss.item()} at epoch {epoch}, step {step} "
+                                f"(logs: {logs}); lower the learning rate or check the data"
+                            )
+                        opt.zero_grad(set_to_none=True)
+                        loss.backward()
+                        opt.step()
+                        sched.step()
+                        ema.update(policy)
+                        step += 1
+                        losses.append(loss.item())
+                    train_loss = float(np.mean(losses))
+                    append_jsonl(
+                        self.run.train_log, {"epoch": epoch, "step": step, "loss": train_loss}
+                    )
+                    bar.set_postfix(loss=f"{train_loss:.4f}", step=step)
+                    evaluated = False
+                    if epoch in evals and epoch not in recorded:
+                        if env is None:
+                            env = self.suite.make_env(spec.task, self._seeds()[0], cfg.num_points)
+                        rec = self._evaluate(ema.model, env)
+                        rec.update(
+                            epoch=epoch,
+                            step=step,
+                            train_loss=train_loss,
+                            lr=sched.get_last_lr()[0],
+                            wall_s=time.perf_counter() - t0,
+                        )
+                        append_jsonl(self.run.evals, rec)
+                        recorded.add(epoch)
+                        evaluated = True
+                        bar.set_postfix(loss=f"{train_loss:.4f}", success=rec["success_rate"])
+                    last = epoch == cfg.epochs
+                    if evaluated or last or stop or epoch % max(1, cfg.ckpt_every) == 0:
+                        self.run.save_checkpoint(
+                            {
+                                "policy": policy.state_dict(),
+                                "ema": ema.state_dict(),
+                                "optimizer": opt.state_dict(),
+                                "scheduler": sched.state_dict(),
+                                "rng": torch.get_rng_state(),
+                                "epoch": epoch,
+                                "step": step,
+                                "wall_s": time.perf_counter() - t0,
+                            }
+                        )
+                    if stop and not last:
+                        raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
+        finally:
+            bar.close()
+            if env is not None:
+                env.close()
+        return self._finish(ema.model, step, time.perf_counter() - t0)
+
+    def _seeds(self) -> list[int]:
+        from mp1bench.data.demos import eval_seed
+
+        return [eval_seed(self.spec.seed, e) for e in range(self.cfg.eval_episodes)]
+
+    def _evaluate(self, model: torch.nn.Module, env: Any) -> dict[str, Any]:
+        from mp1bench.evaluate import rollout
+
+        model.eval()
+        start = time.perf_counter()
+        result = rollout(
+            env,
+            model.predict_action,
+            self._seeds(),
+            self.cfg.n_obs_steps,
+            self.info.success_rule,
+            self.device,
+            progress=self.progress,
+        )
+        return {**result.record(), "eval_s": time.perf_counter() - start, "nfe": model.nfe}
+
+    def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
+        from mp1bench.profiles import load_profile
+
+        records = self.run.read_evals()
+        rates = [r["success_rate"] for r in records]
+        top = sorted(rates, reverse=True)[:5]
+        profile = load_profile(self.spec.profile)
+        summary = {
+            "run_id": self.spec.run_id,
+            "method": self.spec.method,
+            "task": self.spec.task,
+            "seed": self.spec.seed,
+            "profile": profile.name,
+            "profile_deviations": list(profile.deviations),
+            "epochs": self.cfg.epochs,
+            "steps": step,
+            "eval_episodes": self.cfg.eval_episodes,
+            "eval_epochs": [r["epoch"] for r in records],
+            "success_rates": rates,
+            "top5_mean": float(np.mean(top)) if top else float("nan"),
+            "final": rates[-1] if rates else float("nan"),
+            "best": max(rates) if rates else float("nan"),
+            "infer_ms_median": float(np.median([r["infer_ms_median"] for r in records])),
+            "nfe": model.nfe,
+            "n_params": sum(p.numel() for p in model.parameters()),
+            "wall_s": wall,
+            "device": str(self.device),
+            "where": _where(),
+            "finished_at": datetime.now(UTC).isoformat(),
+            "policy_config": to_dict(self.pcfg),
+            "train_config": to_dict(self.cfg),
+        }
+        torch.save(
+            {"ema": model.state_dict(), "spec": to_dict(self.spec)}, self.run.path / "final.pt"
+        )
+        write_json(self.run.summary, summary)
+        self.run.ckpt.unlink(missing_ok=True)
+        return summary
+
+
+def train(spec: RunSpec, **kwargs: Any) -> dict[str, Any]:
+    """Train `spec` (see Trainer) and return its summary."""
+    return Trainer(spec, **kwargs)()
+
+
+__all__ = ["NonFiniteLoss", "Preempted", "Trainer", "eval_epochs", "train"]

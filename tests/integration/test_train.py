@@ -1,0 +1,126 @@
+"""The training loop end to end on a real env: run folder, resume after SIGKILL, NaN guard,
+and the rollout machinery driven by the scripted expert."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from mp1bench import registry
+from mp1bench.cli import main
+from mp1bench.data.demos import eval_seed
+from mp1bench.evaluate import expert_actor, rollout
+from mp1bench.profiles import resolve
+from mp1bench.store import RunDir, read_jsonl
+
+pytestmark = pytest.mark.slow
+
+
+def test_scripted_expert_through_rollout_succeeds():
+    suite, info = registry.find_task("button-press")
+    env = suite.make_env("button-press", 1, 64)
+    try:
+        res = rollout(
+            env,
+            expert_actor(env, suite.expert("button-press")),
+            [eval_seed(0, e) for e in range(10)],
+            1,
+            info.success_rule,
+        )
+    finally:
+        env.close()
+    assert sum(res.success) >= 9, res.success
+
+
+def run_cli(args, env_extra):
+    env = {**os.environ, **env_extra, "TQDM_DISABLE": "1"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "mp1bench", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_smoke_run_resumes_after_sigkill(tmp_path, data_root):
+    results = tmp_path / "results"
+    args = [
+        "train",
+        "mp1",
+        "reach",
+        "--profile",
+        "smoke",
+        "--results",
+        str(results),
+        "--data",
+        str(data_root),
+    ]
+    spec, _, cfg, _ = resolve("mp1", "reach", 0, "smoke")
+    run = RunDir.of(spec.run_id, results)
+    proc = run_cli(args, {})
+    deadline = time.time() + 240
+    while not run.ckpt.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = torch.load(run.ckpt, weights_only=True)["epoch"]
+    assert not run.done
+    proc = run_cli(args, {})
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert run.path.name in out and "top-5 success" in out
+    epochs = [r["epoch"] for r in read_jsonl(run.evals)]
+    assert epochs == [0, 1, 2]  # every evaluation epoch exactly once
+    trained = [r["epoch"] for r in read_jsonl(run.train_log)]
+    assert all(trained.count(e) == 1 for e in range(killed_at + 1)), (killed_at, trained)
+    assert sorted(set(trained)) == list(range(cfg.epochs + 1))
+    summary = json.loads(run.summary.read_text())
+    assert summary["profile"] == "smoke" and summary["eval_episodes"] == 2
+    assert json.loads(run.spec.read_text())["run_id"] == spec.run_id
+    assert not run.ckpt.exists() and (run.path / "final.pt").exists()
+    # a finished run is not trained again
+    assert main([*args]) == 0
+
+
+def test_nan_loss_writes_error_json(tmp_path, data_root, monkeypatch, capsys):
+    from mp1bench.policies.mp1 import MP1Policy
+
+    original = MP1Policy.compute_loss
+
+    def poisoned(self, batch):
+        loss, logs = original(self, batch)
+        return loss * float("nan"), logs
+
+    monkeypatch.setattr(MP1Policy, "compute_loss", poisoned)
+    code = main(
+        [
+            "train",
+            "mp1",
+            "reach",
+            "--profile",
+            "smoke",
+            "--results",
+            str(tmp_path),
+            "--data",
+            str(data_root),
+        ]
+    )
+    assert code != 0
+    spec, *_ = resolve("mp1", "reach", 0, "smoke")
+    error = json.loads(RunDir.of(spec.run_id, tmp_path).error.read_text())
+    assert "NonFiniteLoss" in error["error"] and "nan" in error["error"]
+    assert not RunDir.of(spec.run_id, tmp_path).done
+    assert "run failed" in capsys.readouterr().err
+
+
+def test_unknown_task_one_line(capsys):
+    assert main(["train", "mp1", "door-opn"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Did you mean 'door-open'" in err

@@ -21,7 +21,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 demo: $(STAMP)
-	$(VENV)/bin/mp1bench demo
+	$(VENV)/bin/mp1bench train mp1 door-open --seed 0 --profile cpu
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

@@ -85,6 +85,94 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _expansion(args: argparse.Namespace):
+    from mp1bench.runner import expand
+
+    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else None
+    methods = args.methods.split(",") if args.methods else None
+    tasks = args.tasks.split(",") if args.tasks else None
+    exp = expand(args.experiment, tasks, methods, seeds, args.profile)
+    if exp.missing_tasks:
+        print(
+            f"note: {len(exp.missing_tasks)} tasks have no installed suite and are not run: "
+            f"{', '.join(exp.missing_tasks)}",
+            file=sys.stderr,
+        )
+    return exp
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mp1bench.runner import executors
+    from mp1bench.runner.status import pending
+    from mp1bench.store import results_root
+
+    exp = _expansion(args)
+    todo = pending(exp.jobs, args.results)
+    print(
+        f"{exp.name} [{exp.profile} profile]: {len(exp.jobs)} runs, {len(exp.jobs) - len(todo)} "
+        f"done or running, {len(todo)} to run with the {args.executor} executor"
+    )
+    if args.dry_run or not todo:
+        return 0
+    if args.executor == "slurm":
+        opts = executors.SlurmOptions(
+            partition=args.partition,
+            time_min=args.time,
+            gpus=args.gpus,
+            cpus=args.cpus,
+            mem_gb=args.mem_gb,
+            array_parallelism=args.array_parallelism,
+            signal_delay_s=args.signal_delay,
+            extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
+        )
+        folder = results_root(args.results) / "slurm" / exp.name
+        handles = executors.submit_slurm(todo, args.results, args.data, folder, opts)
+        ids = sorted({h.job_id.split("_")[0] for h in handles})
+        print(
+            f"submitted {len(handles)} array tasks as Slurm job(s) {', '.join(ids)};"
+            f" logs in {folder}"
+        )
+        if args.wait:
+            for h in handles:
+                h.wait()
+            return _print_status(exp, args.results)
+        return 0
+    if args.executor == "debug":
+        outcomes = executors.run_debug(todo, args.results, args.data)
+    else:
+        outcomes = executors.run_local(todo, args.results, args.data, args.jobs)
+    failed = [o for o in outcomes if o["status"] == "failed"]
+    for o in failed:
+        print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
+    _print_status(exp, args.results)
+    return 1 if failed else 0
+
+
+def _print_status(exp, results) -> int:
+    from mp1bench.runner.status import job_state
+
+    rows = [job_state(j, results) for j in exp.jobs]
+    print(f"{'group':12s} {'variant':18s} {'method':11s} {'task':22s} seed {'run_id':12s} state")
+    for r in rows:
+        extra = f" {r['success']:.2f}" if "success" in r else ""
+        extra += f" {r['error']}" if "error" in r else ""
+        print(
+            f"{r['group']:12s} {r['variant']:18s} {r['method']:11s} {r['task']:22s} "
+            f"{r['seed']:4d} {r['run_id']:12s} {r['state']}{extra}"
+        )
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["state"]] = counts.get(r["state"], 0) + 1
+    print(
+        f"{exp.name} [{exp.profile}]: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    )
+    return 0
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    return _print_status(_expansion(args), args.results)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every sub-command."""
     parser = _Parser(prog="mp1bench", description=__doc__)
@@ -117,6 +205,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("overrides", nargs="*", metavar="key=value")
     p.set_defaults(func=_cmd_train)
+
+    for name, func, text in (
+        ("sweep", _cmd_sweep, "run every pending run of an experiment"),
+        ("status", _cmd_status, "show the state of every run of an experiment"),
+    ):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
+        p.add_argument("--tasks", help="comma-separated filter")
+        p.add_argument("--methods", help="comma-separated filter")
+        p.add_argument("--seeds", help="comma-separated filter")
+        p.add_argument("--profile", help="override the experiment's profile")
+        p.add_argument("--results", default=None)
+        p.add_argument("--data", default=None)
+        p.set_defaults(func=func)
+        if name == "status":
+            continue
+        p.add_argument("--executor", choices=["local", "debug", "slurm"], default="local")
+        p.add_argument("--jobs", type=int, default=1, help="local: parallel processes")
+        p.add_argument("--dry-run", action="store_true", help="print what would run")
+        p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
+        p.add_argument("--partition")
+        p.add_argument("--time", type=int, default=600, help="slurm: minutes per job")
+        p.add_argument("--gpus", type=int, default=0)
+        p.add_argument("--cpus", type=int, default=4)
+        p.add_argument("--mem-gb", type=float, default=None)
+        p.add_argument("--array-parallelism", type=int, default=64)
+        p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
+        p.add_argument("--slurm-extra", action="append", default=[], metavar="key=value")
 
     p = sub.add_parser("demos", help="generate expert demonstrations for a task")
     p.add_argument("task")

@@ -71,10 +71,13 @@ def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, Tr
 
 @contextmanager
 def stop_signals() -> Iterator[dict[str, int]]:
-    """Record SIGTERM / SIGUSR2 in the yielded dict instead of dying (main thread only)."""
-    flag: dict[str, int] = {}
+    """Record SIGTERM / SIGUSR2 in the yielded dict instead of dying (main thread only); on
+    leaving, a recorded signal is passed to the handler that was installed before (submitit's
+    requeue handler, for instance)."""
+    flag: dict[str, Any] = {}
     handled = (signal.SIGTERM, signal.SIGUSR2)
-    old = {}
+    old: dict[int, Any] = {}
+    flag_previous = old
     try:
         for sig in handled:
             old[sig] = signal.signal(sig, lambda s, _f: flag.__setitem__("signal", s))
@@ -82,6 +85,10 @@ def stop_signals() -> Iterator[dict[str, int]]:
         pass
     try:
         yield flag
+        if "signal" in flag:  # hand the signal on (submitit requeues from our checkpoint)
+            previous = flag_previous.get(flag["signal"])
+            if callable(previous):
+                previous(flag["signal"], None)
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -143,6 +150,31 @@ class Trainer:
                 },
             )
             raise
+
+    def reevaluate(self, name: str) -> dict[str, Any]:
+        """Evaluate the finished run's EMA weights under this trainer's runtime settings (NFE,
+        DDIM steps) and append the record to evals/<name>.jsonl; an existing record is
+        returned instead. Raises UserError if the run has not finished."""
+        from mp1bench.store import read_jsonl
+
+        path = self.run.extra_evals / f"{name}.jsonl"
+        done = read_jsonl(path)
+        if done:
+            return done[0]
+        final = self.run.path / "final.pt"
+        if not self.run.done or not final.exists():
+            raise UserError(f"run {self.spec.run_id} has not finished; train it before {name}")
+        policy = self._setup()
+        policy.load_state_dict(
+            torch.load(final, map_location=self.device, weights_only=True)["ema"]
+        )
+        env = self.suite.make_env(self.spec.task, self._seeds()[0], self.cfg.num_points)
+        try:
+            rec = {**self._evaluate(policy, env), "name": name, "epoch": self.cfg.epochs}
+        finally:
+            env.close()
+        append_jsonl(path, rec)
+        return rec
 
     def _write_spec(self) -> None:
         spec = to_dict(self.spec)
@@ -277,7 +309,9 @@ class Trainer:
                             }
                         )
                     if stop and not last:
-                        raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
+                        break
+            if stop and epoch != cfg.epochs:
+                raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
         finally:
             bar.close()
             if env is not None:

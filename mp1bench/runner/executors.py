@@ -1,0 +1,165 @@
+"""Executors for a sweep: `debug` (in this process, errors raised), `local` (one run after
+another, or `--jobs N` processes) and `slurm` (job arrays through submitit, requeued from
+checkpoints on timeout or pre-emption). A failing run leaves error.json and never stops a sweep."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import multiprocessing as mp
+import os
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import submitit
+from tqdm.auto import tqdm
+
+from mp1bench.errors import UserError
+from mp1bench.runner import Job
+from mp1bench.runner.lock import RunBusy, run_lock
+from mp1bench.store import RunDir
+
+log = logging.getLogger(__name__)
+
+
+class RunJob(submitit.helpers.Checkpointable):
+    """A callable that trains (or re-evaluates) one job; re-entrant, so a requeued or restarted
+    job resumes from its run folder. Returns {"run_id", "status", "error"}."""
+
+    def __init__(
+        self,
+        job: Job,
+        results: str | Path | None,
+        data: str | Path | None,
+        threads: int = 0,
+        raise_errors: bool = False,
+    ) -> None:
+        self.job = job
+        self.results = str(results) if results is not None else None
+        self.data = str(data) if data is not None else None
+        self.threads = threads
+        self.raise_errors = raise_errors
+
+    def __call__(self) -> dict[str, Any]:
+        from mp1bench.train import Trainer
+
+        spec = self.job.spec
+        runtime = list(self.job.runtime)
+        if self.threads:
+            runtime.append(f"num_threads={self.threads}")
+        run = RunDir.of(spec.run_id, self.results)
+        out: dict[str, Any] = {"run_id": spec.run_id, "variant": self.job.variant}
+        try:
+            with run_lock(run.path):
+                trainer = Trainer(
+                    spec, results=self.results, data=self.data, runtime=runtime, progress=False
+                )
+                if self.job.runtime:
+                    trainer.reevaluate(self.job.variant)
+                else:
+                    trainer()
+            out["status"] = "done"
+        except RunBusy as exc:
+            out.update(status="busy", error=str(exc))
+        except Exception as exc:
+            if self.raise_errors:
+                raise
+            out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+            log.warning("run %s failed: %s", spec.run_id, exc)
+            if not run.error.exists() and not self.job.runtime:
+                from mp1bench.store import write_json
+
+                write_json(run.error, {"error": out["error"], "traceback": traceback.format_exc()})
+        return out
+
+
+@dataclass
+class SlurmOptions:
+    """Slurm resources of each array task (None leaves the cluster's default)."""
+
+    partition: str | None = None
+    time_min: int = 600
+    gpus: int = 0
+    cpus: int = 4
+    mem_gb: float | None = None
+    array_parallelism: int = 64
+    signal_delay_s: int = 90
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _run_in_process(job: Job, results: Any, data: Any, threads: int) -> dict[str, Any]:
+    return RunJob(job, results, data, threads)()
+
+
+def run_local(
+    jobs: list[Job], results: Any, data: Any, n_jobs: int = 1, progress: bool = True
+) -> list[dict[str, Any]]:
+    """Run jobs one after another (n_jobs=1) or in n_jobs processes with their own threads."""
+    if n_jobs <= 1:
+        return [RunJob(j, results, data)() for j in tqdm(jobs, desc="sweep", disable=not progress)]
+    threads = max(1, (os.cpu_count() or 1) // n_jobs)
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(n_jobs, mp_context=ctx) as pool:
+        futures = [pool.submit(_run_in_process, j, results, data, threads) for j in jobs]
+        bar = tqdm(cf.as_completed(futures), total=len(futures), desc="sweep", disable=not progress)
+        return [f.result() for f in bar]
+
+
+def run_debug(jobs: list[Job], results: Any, data: Any) -> list[dict[str, Any]]:
+    """Run jobs in this process, raising the first error (for debugging a plugin)."""
+    return [RunJob(j, results, data, raise_errors=True)() for j in jobs]
+
+
+def max_array_size() -> int:
+    """Return the cluster's MaxArraySize - 1 (the largest usable chunk), 1000 if unknown."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["scontrol", "show", "config"], capture_output=True, text=True, timeout=20
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return 1000
+    for line in out.splitlines():
+        if line.strip().startswith("MaxArraySize"):
+            return max(1, int(line.split("=")[1]) - 1)
+    return 1000
+
+
+def submit_slurm(
+    jobs: list[Job], results: Any, data: Any, folder: Path, opts: SlurmOptions
+) -> list[submitit.Job]:
+    """Submit jobs as Slurm job arrays (chunks no larger than the array limit); return them."""
+    if not jobs:
+        return []
+    executor = submitit.AutoExecutor(folder=folder, cluster="slurm")
+    params: dict[str, Any] = {
+        "timeout_min": opts.time_min,
+        "cpus_per_task": opts.cpus,
+        "slurm_array_parallelism": opts.array_parallelism,
+        "slurm_signal_delay_s": opts.signal_delay_s,
+        "name": "mp1bench",
+    }
+    if opts.partition:
+        params["slurm_partition"] = opts.partition
+    if opts.gpus:
+        params["gpus_per_node"] = opts.gpus
+    if opts.mem_gb:
+        params["mem_gb"] = opts.mem_gb
+    if opts.extra:
+        params["slurm_additional_parameters"] = dict(opts.extra)
+    try:
+        executor.update_parameters(**params)
+    except Exception as exc:
+        raise UserError(f"bad Slurm parameters: {exc}") from exc
+    submitted: list[submitit.Job] = []
+    chunk = max_array_size()
+    for i in range(0, len(jobs), chunk):
+        with executor.batch():
+            handles = [
+                executor.submit(RunJob(j, results, data, opts.cpus)) for j in jobs[i : i + chunk]
+            ]
+        submitted.extend(handles)
+    return submitted

@@ -1,0 +1,41 @@
+"""The state of each job of an experiment, read from the results store alone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from mp1bench.runner import Job
+from mp1bench.runner.lock import is_locked
+from mp1bench.store import RunDir, read_json, read_jsonl
+
+
+def job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
+    """Return {"state": done|running|failed|partial|pending, ...} of one job."""
+    run = RunDir.of(job.spec.run_id, results)
+    row: dict[str, Any] = {
+        "group": job.group,
+        "variant": job.variant,
+        "method": job.spec.method,
+        "task": job.spec.task,
+        "seed": job.spec.seed,
+        "run_id": job.spec.run_id,
+    }
+    if job.runtime:
+        recs = read_jsonl(run.extra_evals / f"{job.variant}.jsonl")
+        if recs:
+            return {**row, "state": "done", "success": recs[0]["success_rate"]}
+    elif run.done:
+        return {**row, "state": "done", "success": read_json(run.summary)["top5_mean"]}
+    if is_locked(run.path):
+        return {**row, "state": "running"}
+    if run.error.exists() and not job.runtime:
+        return {**row, "state": "failed", "error": read_json(run.error).get("error", "")}
+    if not job.runtime and (run.ckpt.exists() or run.evals.exists()):
+        return {**row, "state": "partial", "evals": len(run.read_evals())}
+    return {**row, "state": "pending"}
+
+
+def pending(jobs: list[Job], results: str | Path | None) -> list[Job]:
+    """Return the jobs that are neither done nor running now."""
+    return [j for j in jobs if job_state(j, results)["state"] not in ("done", "running")]

@@ -53,8 +53,6 @@ def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what:
     mapping of dotted keys to values. Raises UserError (one line) for an unknown key or a value
     of the wrong type; `what` names the config in the message.
     """
-    cfg = OmegaConf.structured(base)
-    OmegaConf.set_readonly(cfg, False)
     if isinstance(overrides, Mapping):
         updates = [({k: _plain(v)}, f"{k}={v}") for k, v in overrides.items()]
     else:
@@ -62,25 +60,36 @@ def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what:
             (OmegaConf.from_dotlist([f"{k}={v}"]), f"{k}={v}")
             for k, v in parse_overrides(overrides)
         ]
+    if not updates:
+        return base
     name = what or type(base).__name__
-    for update, label in updates:
-        try:
-            cfg = OmegaConf.merge(cfg, update)
-        except ConfigKeyError as exc:
-            key = label.partition("=")[0]
-            names = [f.name for f in dataclasses.fields(base)]
-            close = difflib.get_close_matches(key.split(".")[-1], names, n=1, cutoff=0.5)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            known = ", ".join(names)
-            raise UserError(f"unknown key {key!r} for {name}.{hint} Known keys: {known}") from exc
-        except OmegaConfBaseException as exc:
-            reason = getattr(exc, "msg", None) or str(exc)
-            reason = reason.splitlines()[0].replace("'$VALUE' of type '$VALUE_TYPE'", "")
-            raise UserError(f"bad value in override {label!r} for {name}: {reason}") from exc
+    cfg = OmegaConf.structured(base)
+    OmegaConf.set_readonly(cfg, False)
+    try:  # all at once (fast); on an error, one by one to name the culprit
+        cfg = OmegaConf.merge(cfg, *[u for u, _ in updates])
+    except OmegaConfBaseException:
+        for update, label in updates:
+            cfg = _merge_one(base, cfg, update, label, name)
     try:
         return OmegaConf.to_object(cfg)  # type: ignore[return-value]
     except OmegaConfBaseException as exc:
         raise UserError(f"bad config for {name}: {str(exc).splitlines()[0]}") from exc
+
+
+def _merge_one(base: Any, cfg: Any, update: Any, label: str, name: str) -> Any:
+    try:
+        return OmegaConf.merge(cfg, update)
+    except ConfigKeyError as exc:
+        key = label.partition("=")[0]
+        names = [f.name for f in dataclasses.fields(base)]
+        close = difflib.get_close_matches(key.split(".")[-1], names, n=1, cutoff=0.5)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        known = ", ".join(names)
+        raise UserError(f"unknown key {key!r} for {name}.{hint} Known keys: {known}") from exc
+    except OmegaConfBaseException as exc:
+        reason = getattr(exc, "msg", None) or str(exc)
+        reason = reason.splitlines()[0].replace("'$VALUE' of type '$VALUE_TYPE'", "")
+        raise UserError(f"bad value in override {label!r} for {name}: {reason}") from exc
 
 
 def _plain(value: Any) -> Any:

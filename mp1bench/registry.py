@@ -4,6 +4,7 @@ entry-point groups; built-in plugins register exactly as a third-party package w
 from __future__ import annotations
 
 import difflib
+import functools
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
@@ -21,9 +22,13 @@ class Registry:
     group: str
     kind: str
 
+    def entry_points(self) -> tuple[metadata.EntryPoint, ...]:
+        """Return the installed entry points of the group (read once per process)."""
+        return _entry_points(self.group)
+
     def targets(self) -> dict[str, str]:
         """Return {name: "module:object"} for every installed entry point of the group."""
-        return {ep.name: ep.value for ep in metadata.entry_points(group=self.group)}
+        return {ep.name: ep.value for ep in self.entry_points()}
 
     def names(self) -> list[str]:
         """Return the sorted known names."""
@@ -35,16 +40,26 @@ class Registry:
         Raises UserError (listing the known names and the closest one) for an unknown name, and
         for a registered target that fails to import.
         """
-        for ep in metadata.entry_points(group=self.group):
+        for ep in self.entry_points():
             if ep.name == name:
                 try:
-                    return ep.load()
+                    return _load(ep)
                 except Exception as exc:  # a broken plugin is the user's environment to fix
                     raise UserError(
                         f"{self.kind} {name!r} ({ep.value}) failed to import: "
                         f"{type(exc).__name__}: {exc}"
                     ) from exc
         raise UserError(unknown_name_message(self.kind, name, self.names()))
+
+
+@functools.cache
+def _entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
+    return tuple(metadata.entry_points(group=group))
+
+
+@functools.cache
+def _load(ep: metadata.EntryPoint) -> Any:
+    return ep.load()
 
 
 def unknown_name_message(kind: str, name: str, known: list[str]) -> str:

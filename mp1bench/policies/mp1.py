@@ -34,8 +34,8 @@ class MP1Config(UnetPolicyConfig):
     time_sigma: float = 1.0
     time_input: str = "t_r"  # the net sees (t, r), or "t_delta": (t, t - r) as MeanFlow upstream
     cfg_scale: float = 2.0  # w; 1 turns guidance off
-    cfg_form: str = "released"  # "released": u(z,t,t|c) no grad; "null": learned null condition
-    cond_drop_prob: float = 0.1  # share of samples trained on the null condition ("null" form)
+    cfg_form: str = "released"  # u(z,t,t|c) without grad; "learned_null": the paper's null c
+    cond_drop_prob: float = 0.1  # share trained on the null condition ("learned_null" form)
     adaptive_power: float = 0.5  # loss weight 1 / (d + adaptive_eps)^p, stop-gradient
     adaptive_eps: float = 1e-3
     dispersive: bool = True
@@ -48,7 +48,7 @@ class MP1Config(UnetPolicyConfig):
         check_range("policy", "share_r_equals_t", self.share_r_equals_t, 0.0, 1.0)
         check_range("policy", "cond_drop_prob", self.cond_drop_prob, 0.0, 1.0)
         check_choice("policy", "time_input", self.time_input, ("t_r", "t_delta"))
-        check_choice("policy", "cfg_form", self.cfg_form, ("released", "null"))
+        check_choice("policy", "cfg_form", self.cfg_form, ("released", "learned_null"))
         check_choice("policy", "dispersive_scale", self.dispersive_scale, ("batch_max", "none"))
         check_range("policy", "nfe", self.nfe, 1, 1000)
 
@@ -116,7 +116,7 @@ class MeanFlow:
         z = (1 - t.reshape(bcast)) * x + t.reshape(bcast) * e
         v = e - x
         guided = cfg.cfg_scale != 1.0
-        if cfg.cfg_form == "null":
+        if cfg.cfg_form == "learned_null":
             drop = torch.rand(b, generator=generator, device=x.device) < cfg.cond_drop_prob
             null = self.null_cond.expand_as(cond)
             cond = torch.where(drop[:, None], null, cond)
@@ -125,7 +125,7 @@ class MeanFlow:
                 ref = cond if cfg.cfg_form == "released" else self.null_cond.expand_as(cond)
                 u_ref = self.u(z, t, t, ref)
             v_tilde = cfg.cfg_scale * v + (1 - cfg.cfg_scale) * u_ref
-            if cfg.cfg_form == "null":  # samples trained unconditionally keep the plain velocity
+            if cfg.cfg_form == "learned_null":  # unconditional samples keep the plain velocity
                 v_tilde = torch.where(drop.reshape(bcast), v, v_tilde)
         else:
             v_tilde = v
@@ -173,7 +173,7 @@ class MP1Policy(UnetPolicy):
         super().__init__(config, shapes)
         self.null_cond = (
             nn.Parameter(torch.zeros(1, self.encoder.out_dim))
-            if config.cfg_form == "null"
+            if config.cfg_form == "learned_null"
             else None
         )
         self.meanflow = MeanFlow(config, self.net, self.null_cond)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,14 +96,25 @@ def resolve(
 
     cls = get_policy_class(method)
     suite, _ = find_task(task)
-    prof = load_profile(profile)
+    pcfg, train, prof = _profile_configs(method, suite.name, profile)
     train_items, policy_items = split_overrides(list(overrides or []), cls)
-    train_base = {**prof.train, **prof.suite.get(suite.name, {}).get("train", {})}
-    train = apply_overrides(TrainConfig(), train_base, what=f"profile {prof.name} [train]")
     train = apply_overrides(train, train_items, what="train")
+    pcfg = apply_overrides(pcfg, policy_items, what=f"policy {method}")
+    return make_spec(method, task, seed, prof.name, pcfg, train), pcfg, train, prof
+
+
+@functools.lru_cache(maxsize=256)
+def _profile_configs(method: str, suite: str, profile: str) -> tuple[Any, TrainConfig, Profile]:
+    """Return (policy config, train config, profile) of a method on a suite under a profile
+    (frozen, so cached: a 400-run grid resolves in well under a second)."""
+    from mp1bench.registry import get_policy_class
+
+    cls = get_policy_class(method)
+    prof = load_profile(profile)
+    train_base = {**prof.train, **prof.suite.get(suite, {}).get("train", {})}
+    train = apply_overrides(TrainConfig(), train_base, what=f"profile {prof.name} [train]")
     policy_fields = {f.name for f in dataclasses.fields(cls.config_class)}
     shared = {k: v for k, v in prof.policy.get("all", {}).items() if k in policy_fields}
     pcfg = apply_overrides(cls.config_class(), shared, what=f"profile {prof.name} [policy.all]")
     pcfg = apply_overrides(pcfg, prof.policy.get(method, {}), what=f"profile [policy.{method}]")
-    pcfg = apply_overrides(pcfg, policy_items, what=f"policy {method}")
-    return make_spec(method, task, seed, prof.name, pcfg, train), pcfg, train, prof
+    return pcfg, train, prof

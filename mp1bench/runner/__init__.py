@@ -95,7 +95,6 @@ def expand(
     prof = profile or exp.get("profile", "smoke")
     out = Expansion(name=exp["name"], profile=prof, notes=list(exp.get("notes", [])))
     known_tasks = {t for s in registry.all_suites().values() for t in s.task_names()}
-    seen: set[tuple[str, tuple[str, ...]]] = set()
     for group in exp.get("grid", []):
         gname = group.get("name", "main")
         variants = group.get("variants", [{"name": "default"}])
@@ -115,10 +114,6 @@ def expand(
             overrides += [f"{k}={_fmt(v)}" for k, v in group.get("overrides", {}).items()]
             spec, *_ = resolve(method, task_name, seed, group.get("profile", prof), overrides)
             runtime = tuple(f"{k}={_fmt(v)}" for k, v in variant.get("runtime", {}).items())
-            key = (spec.run_id, runtime)
-            if key in seen:  # the same run reached from two cells is run once
-                continue
-            seen.add(key)
             out.jobs.append(Job(spec, gname, variant.get("name", "default"), runtime))
     return out
 

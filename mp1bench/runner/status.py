@@ -37,5 +37,12 @@ def job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
 
 
 def pending(jobs: list[Job], results: str | Path | None) -> list[Job]:
-    """Return the jobs that are neither done nor running now."""
-    return [j for j in jobs if job_state(j, results)["state"] not in ("done", "running")]
+    """Return the jobs that are neither done nor running now, each run once even when several
+    grid cells name it (e.g. an ablation's default variant and a Table 1 run)."""
+    out, seen = [], set()
+    for job in jobs:
+        key = (job.spec.run_id, job.runtime)
+        if key not in seen and job_state(job, results)["state"] not in ("done", "running"):
+            seen.add(key)
+            out.append(job)
+    return out

@@ -1,0 +1,80 @@
+"""Experiment files expand to the right specs; locks are exclusive and never stale."""
+
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from mp1bench.errors import UserError
+from mp1bench.runner import expand, experiment_names
+from mp1bench.runner.lock import RunBusy, is_locked, run_lock
+
+
+def test_table1_expands_to_meta_world_runs_and_reports_missing_adroit():
+    exp = expand("table1")
+    assert exp.profile == "paper"
+    assert len(exp.jobs) == 34 * 4 * 3
+    assert len({j.spec.run_id for j in exp.jobs}) == len(exp.jobs)
+    assert sorted(exp.missing_tasks) == ["adroit-door", "adroit-hammer", "adroit-pen"]
+
+
+def test_filters():
+    exp = expand("table1", tasks=["door-open"], methods=["mp1", "dp3"], seeds=[1])
+    assert sorted((j.spec.method, j.spec.task, j.spec.seed) for j in exp.jobs) == [
+        ("dp3", "door-open", 1),
+        ("mp1", "door-open", 1),
+    ]
+
+
+def test_inference_only_ablations_reuse_table1_runs():
+    table1 = {j.spec.run_id for j in expand("table1", methods=["mp1"]).jobs}
+    nfe = [j for j in expand("ablations", methods=["mp1"]).jobs if j.group == "nfe"]
+    assert nfe and all(j.runtime for j in nfe)
+    assert {j.spec.run_id for j in nfe} <= table1  # re-evaluations, never new trainings
+
+
+def test_training_ablations_are_distinct_runs():
+    jobs = [j for j in expand("ablations").jobs if j.group == "flow_ratio"]
+    assert {j.variant for j in jobs} == {
+        f"share_r_eq_t={v}" for v in ("0", "0.25", "0.5", "0.75", "1")
+    }
+    assert len({j.spec.run_id for j in jobs}) == len(jobs) == 4 * 5 * 3  # Adroit pen missing
+
+
+def test_every_builtin_experiment_expands():
+    for name in experiment_names():
+        expand(name)
+
+
+def test_unknown_experiment():
+    with pytest.raises(UserError, match="unknown experiment"):
+        expand("tabel1")
+
+
+def test_lock_is_exclusive(tmp_path):
+    with run_lock(tmp_path):
+        assert is_locked(tmp_path)
+        with pytest.raises(RunBusy), run_lock(tmp_path):
+            pass
+    assert not is_locked(tmp_path)
+
+
+def test_lock_of_a_killed_process_is_not_stale(tmp_path):
+    code = textwrap.dedent(f"""
+        import sys, time
+        from pathlib import Path
+        from mp1bench.runner.lock import run_lock
+        with run_lock(Path({str(tmp_path)!r})):
+            print("locked", flush=True)
+            time.sleep(60)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "locked"
+    assert is_locked(tmp_path)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not is_locked(tmp_path)
+    with run_lock(tmp_path):
+        pass

@@ -114,7 +114,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     if args.dry_run or not todo:
         return 0
-    if args.executor == "slurm":
+    if args.executor in ("slurm", "submitit-local"):
         opts = executors.SlurmOptions(
             partition=args.partition,
             time_min=args.time,
@@ -126,16 +126,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
         )
         folder = results_root(args.results) / "slurm" / exp.name
-        handles = executors.submit_slurm(todo, args.results, args.data, folder, opts)
-        ids = sorted({h.job_id.split("_")[0] for h in handles})
-        print(
-            f"submitted {len(handles)} array tasks as Slurm job(s) {', '.join(ids)};"
-            f" logs in {folder}"
-        )
-        if args.wait:
-            for h in handles:
-                h.wait()
-            return _print_status(exp, args.results)
+        cluster = "slurm" if args.executor == "slurm" else "local"
+        handles = executors.submit_slurm(todo, args.results, args.data, folder, opts, cluster)
+        ids = sorted({str(h.job_id).split("_")[0] for h in handles})
+        print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
+        if args.wait or cluster == "local":
+            outcomes = [h.result() for h in handles]
+            _print_status(exp, args.results)
+            return 1 if any(o["status"] == "failed" for o in outcomes) else 0
         return 0
     if args.executor == "debug":
         outcomes = executors.run_debug(todo, args.results, args.data)
@@ -221,7 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
         if name == "status":
             continue
-        p.add_argument("--executor", choices=["local", "debug", "slurm"], default="local")
+        p.add_argument(
+            "--executor", choices=["local", "debug", "slurm", "submitit-local"], default="local"
+        )
         p.add_argument("--jobs", type=int, default=1, help="local: parallel processes")
         p.add_argument("--dry-run", action="store_true", help="print what would run")
         p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
@@ -247,7 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return 0 on success, 2 for a user error (one line on stderr)."""
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # key=value overrides may come after options (`train mp1 t --seed 1 lr=1`)
+            if hasattr(args, "overrides") and all("=" in e and e[0] != "-" for e in extra):
+                args.overrides = [*args.overrides, *extra]
+            else:
+                raise UserError(f"unrecognized arguments: {' '.join(extra)}")
         logging.basicConfig(
             level=logging.INFO if args.verbose else logging.WARNING,
             format="%(levelname)s %(name)s: %(message)s",

@@ -19,7 +19,7 @@ HERE = Path(__file__).parent
 class Profile:
     """A named set of train and policy settings, with the ways it deviates from the paper."""
 
-    name: str
+    name: str  # the built-in name, or the absolute path of a profile file
     description: str
     deviations: tuple[str, ...]
     train: dict[str, Any] = field(default_factory=dict)
@@ -50,7 +50,7 @@ def load_profile(name: str) -> Profile:
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"profile {path} is not valid TOML: {exc}") from exc
     return Profile(
-        name=path.stem,
+        name=path.stem if path.parent == HERE else str(path.resolve()),
         description=data.get("description", ""),
         deviations=tuple(data.get("deviations", ())),
         train=data.get("train", {}),

@@ -129,33 +129,39 @@ def max_array_size() -> int:
 
 
 def submit_slurm(
-    jobs: list[Job], results: Any, data: Any, folder: Path, opts: SlurmOptions
+    jobs: list[Job],
+    results: Any,
+    data: Any,
+    folder: Path,
+    opts: SlurmOptions,
+    cluster: str = "slurm",
 ) -> list[submitit.Job]:
-    """Submit jobs as Slurm job arrays (chunks no larger than the array limit); return them."""
+    """Submit jobs as Slurm job arrays (chunks no larger than the array limit) and return them;
+    `cluster="local"` runs them through submitit's local executor instead (same code path)."""
     if not jobs:
         return []
-    executor = submitit.AutoExecutor(folder=folder, cluster="slurm")
-    params: dict[str, Any] = {
-        "timeout_min": opts.time_min,
-        "cpus_per_task": opts.cpus,
-        "slurm_array_parallelism": opts.array_parallelism,
-        "slurm_signal_delay_s": opts.signal_delay_s,
-        "name": "mp1bench",
-    }
-    if opts.partition:
-        params["slurm_partition"] = opts.partition
+    executor = submitit.AutoExecutor(folder=folder, cluster=cluster)
+    params: dict[str, Any] = {"timeout_min": opts.time_min, "name": "mp1bench"}
     if opts.gpus:
         params["gpus_per_node"] = opts.gpus
     if opts.mem_gb:
         params["mem_gb"] = opts.mem_gb
-    if opts.extra:
-        params["slurm_additional_parameters"] = dict(opts.extra)
+    if cluster == "slurm":
+        params.update(
+            cpus_per_task=opts.cpus,
+            slurm_array_parallelism=opts.array_parallelism,
+            slurm_signal_delay_s=opts.signal_delay_s,
+        )
+        if opts.partition:
+            params["slurm_partition"] = opts.partition
+        if opts.extra:
+            params["slurm_additional_parameters"] = dict(opts.extra)
     try:
         executor.update_parameters(**params)
     except Exception as exc:
         raise UserError(f"bad Slurm parameters: {exc}") from exc
     submitted: list[submitit.Job] = []
-    chunk = max_array_size()
+    chunk = max_array_size() if cluster == "slurm" else len(jobs)
     for i in range(0, len(jobs), chunk):
         with executor.batch():
             handles = [

@@ -47,9 +47,13 @@ def test_pick_place_cloud_sees_the_object():
 
 
 @pytest.mark.slow
-def test_generate_demos_writes_successful_episodes_once(tmp_path, monkeypatch):
-    path = demos.generate_demos("reach", n=2, points=128, seed=1, root=tmp_path, progress=False)
-    assert path == tmp_path / "metaworld" / "reach" / "n2_p128_s1.zarr"
+def test_demos_command_writes_successful_episodes_once(tmp_path, monkeypatch, capsys):
+    from mp1bench.cli import main
+
+    args = ["demos", "reach", "--n", "2", "--points", "128", "--seed", "1", "--data", str(tmp_path)]
+    assert main(args) == 0
+    path = tmp_path / "metaworld" / "reach" / "n2_p128_s1.zarr"
+    assert capsys.readouterr().out.strip() == str(path)
     store = read_store(path)
     assert store.n_episodes == 2 and store.n_steps == 400
     assert store.arrays["point_cloud"].shape == (400, 128, 3)
@@ -66,5 +70,5 @@ def test_generate_demos_writes_successful_episodes_once(tmp_path, monkeypatch):
         raise AssertionError("regenerated")
 
     monkeypatch.setattr(demos, "record_episode", fail)
-    assert demos.generate_demos("reach", 2, 128, 1, root=tmp_path, progress=False) == path
+    assert main(args) == 0
     assert path.stat().st_mtime_ns == stamp

@@ -11,7 +11,9 @@ from mp1bench.policies.mp1 import MP1Config
 
 
 def test_overrides_apply_and_keep_types():
-    cfg = apply_overrides(MP1Config(), ["share_r_equals_t=0.25", "down_dims=[8,16]", "dispersive=false"])
+    cfg = apply_overrides(
+        MP1Config(), ["share_r_equals_t=0.25", "down_dims=[8,16]", "dispersive=false"]
+    )
     assert cfg.share_r_equals_t == 0.25 and cfg.down_dims == (8, 16) and cfg.dispersive is False
     assert isinstance(cfg, MP1Config) and dataclasses.is_dataclass(cfg)
 
@@ -44,7 +46,10 @@ def test_run_id_is_stable_and_ignores_inference_only_fields():
     c = make_spec("mp1", "reach", 0, "smoke", MP1Config(cfg_scale=1.0), TrainConfig())
     assert a.run_id == b.run_id and len(a.run_id) == 12
     assert a.run_id != c.run_id
-    assert a.canonical() == make_spec("mp1", "reach", 0, "smoke", MP1Config(), TrainConfig()).canonical()
+    assert (
+        a.canonical()
+        == make_spec("mp1", "reach", 0, "smoke", MP1Config(), TrainConfig()).canonical()
+    )
 
 
 def test_train_config_validates():

@@ -1,0 +1,17 @@
+"""Turn stored runs into the paper's tables and figures: `build_report(experiment)`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def build_report(
+    experiment: str, results_root: str | Path | None = None, out: str | Path | None = None
+) -> Path:
+    """Write the report of `experiment` and return the path of its REPORT.md (see build.py)."""
+    from mp1bench.report.build import build_report as _build
+
+    return _build(experiment, results_root=results_root, out=out)
+
+
+__all__ = ["build_report"]

@@ -1,4 +1,21 @@
-"""MP1's objective learns a conditional bimodal distribution that one network step samples."""
+"""MP1's objective learns a conditional bimodal distribution that one network step samples.
+
+The task: two conditions, each a 2-D target made of two tight modes (std 0.02, modes 0.7 to
+0.9 apart). A MeanFlow net trained on it must, with one network evaluation, put at least 90%
+of the samples within 0.1 of a mode of their own condition and at least 30% near each mode;
+the same net trained with every sample at r = t (plain flow matching) lands near the
+condition's mean at one step, so it must put at most half as many near a mode.
+
+MP1Config departs from the policy's defaults in three fields, so that a small MLP learns the
+one-step map on two CPU cores in about 15 s; the flow-matching comparison uses the same ones:
+- `dispersive=False`: the dispersive term spreads the hidden features of this MLP, which has
+  no U-Net down-levels to regularise, and slows learning (about 84% near a mode with it);
+- `time_mu=0, time_sigma=1.5` instead of (-0.4, 1.0): a wider logit-normal reaches the long
+  intervals (r near 0, t near 1) that one-step sampling uses (about 88% with the defaults);
+- `adaptive_power=0.75` instead of 0.5 (0.5: about 93%, too close to the 90% bound).
+CFG keeps its default scale 2 (scale 1 gives much the same). The net multiplies z by 8 before
+its first layer, so it can form the sharp boundary between the two modes quickly.
+"""
 
 import torch
 from torch import nn
@@ -6,21 +23,28 @@ from torch import nn
 from mp1bench.policies.mp1 import MeanFlow, MP1Config
 
 MODES = torch.tensor([[[-0.35, 0.4], [0.35, 0.4]], [[-0.3, -0.35], [0.3, 0.35]]])  # (cond, mode, 2)
+DATA_STD = 0.02
+SETTINGS = dict(dispersive=False, time_mu=0.0, time_sigma=1.5, adaptive_power=0.75)
 
 
 class TinyNet(nn.Module):
     """An MLP with the U-Net's signature: net(z, times, cond, return_features)."""
 
-    def __init__(self, width: int = 128) -> None:
+    def __init__(self, width: int = 128, z_gain: float = 8.0) -> None:
         super().__init__()
-        self.inp = nn.Sequential(nn.Linear(2 + 2 * 16 + 2, width), nn.SiLU())
-        self.body = nn.Sequential(nn.Linear(width, width), nn.SiLU(), nn.Linear(width, width))
-        self.out = nn.Sequential(nn.SiLU(), nn.Linear(width, 2))
-        self.freqs = torch.linspace(0.1, 6.0, 16)
+        self.z_gain = z_gain
+        self.freqs = torch.tensor([0.5, 1.0, 2.0])
+        d_in = 2 + 2 * 2 * len(self.freqs) + 2 + 2  # z, sin/cos of both times, raw times, cond
+        self.body = nn.Sequential(
+            nn.Linear(d_in, width), nn.SiLU(),
+            nn.Linear(width, width), nn.SiLU(),
+            nn.Linear(width, width), nn.SiLU(),
+        )  # fmt: skip
+        self.out = nn.Linear(width, 2)
 
     def forward(self, z, times, cond, return_features=False):
-        emb = (times[..., None] * self.freqs * torch.pi).flatten(1)
-        h = self.body(self.inp(torch.cat([z, emb.sin(), cond], dim=-1)))
+        angles = (times[..., None] * self.freqs * torch.pi).flatten(1)
+        h = self.body(torch.cat([self.z_gain * z, angles.sin(), angles.cos(), times, cond], -1))
         out = self.out(h)
         return (out, [h]) if return_features else out
 
@@ -28,16 +52,16 @@ class TinyNet(nn.Module):
 def data(b, gen):
     c = torch.randint(0, 2, (b,), generator=gen)
     m = torch.randint(0, 2, (b,), generator=gen)
-    x = MODES[c, m] + 0.02 * torch.randn(b, 2, generator=gen)
+    x = MODES[c, m] + DATA_STD * torch.randn(b, 2, generator=gen)
     return x, nn.functional.one_hot(c, 2).float(), c
 
 
-def train(share_r_equals_t: float, steps: int = 1500, seed: int = 0) -> MeanFlow:
+def train(share_r_equals_t: float, steps: int = 2000, seed: int = 0) -> MeanFlow:
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
     net = TinyNet()
-    mf = MeanFlow(MP1Config(share_r_equals_t=share_r_equals_t), net, None)
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    mf = MeanFlow(MP1Config(share_r_equals_t=share_r_equals_t, **SETTINGS), net, None)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     for _ in range(steps):
         x, cond, _ = data(256, gen)
@@ -50,6 +74,7 @@ def train(share_r_equals_t: float, steps: int = 1500, seed: int = 0) -> MeanFlow
 
 
 def near_modes(mf: MeanFlow, n: int = 2000):
+    """Return (share of one-step samples within 0.1 of a mode of their condition, per mode)."""
     gen = torch.Generator().manual_seed(123)
     _, cond, c = data(n, gen)
     with torch.no_grad():
@@ -62,8 +87,13 @@ def near_modes(mf: MeanFlow, n: int = 2000):
 
 
 def test_one_step_samples_hit_modes_and_flow_matching_does_not():
-    frac, shares = near_modes(train(share_r_equals_t=0.5))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny matmuls: one thread is faster, and results repeat
+    try:
+        frac, shares = near_modes(train(share_r_equals_t=0.5))
+        fm_frac, _ = near_modes(train(share_r_equals_t=1.0))
+    finally:
+        torch.set_num_threads(threads)
     assert frac >= 0.9, (frac, shares)
     assert min(shares) >= 0.3, shares
-    fm_frac, _ = near_modes(train(share_r_equals_t=1.0))
     assert fm_frac <= frac / 2, (fm_frac, frac)

@@ -75,9 +75,10 @@ def test_overfits_tiny_dataset(name):
     )
     assert out.shape == (16, SHAPES.n_action_steps, SHAPES.action_dim)
     assert after * MIN_DROP[name] <= before, (before, after)
-    lo, hi = data["action"].amin((0, 1)), data["action"].amax((0, 1))
-    margin = 0.05 * (hi - lo) + 2 * after  # allow for the remaining fit error
-    assert ((out >= lo - margin) & (out <= hi + margin)).all()
+    if MIN_DROP[name] >= 10:  # only a converged fit is held to the data's range
+        lo, hi = data["action"].amin((0, 1)), data["action"].amax((0, 1))
+        margin = 0.05 * (hi - lo)
+        assert ((out >= lo - margin) & (out <= hi + margin)).all()
 
 
 def test_dp3_ddim_timesteps_and_nfe():

@@ -131,7 +131,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         ids = sorted({str(h.job_id).split("_")[0] for h in handles})
         print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
         if args.wait or cluster == "local":
-            outcomes = [h.result() for h in handles]
+            outcomes = [_result(h) for h in handles]
             _print_status(exp, args.results)
             return 1 if any(o["status"] == "failed" for o in outcomes) else 0
         return 0
@@ -144,6 +144,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
     _print_status(exp, args.results)
     return 1 if failed else 0
+
+
+def _result(handle) -> dict:
+    """Return a submitit job's outcome; a job that ended without one counts as failed."""
+    try:
+        return handle.result()
+    except Exception as exc:  # UncompletedJobError for a cancelled or killed task
+        return {"run_id": str(handle.job_id), "status": "failed", "error": str(exc).splitlines()[0]}
 
 
 def _print_status(exp, results) -> int:
@@ -169,6 +177,13 @@ def _print_status(exp, results) -> int:
 
 def _cmd_status(args: argparse.Namespace) -> int:
     return _print_status(_expansion(args), args.results)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from mp1bench.report import build_report
+
+    print(build_report(args.experiment, results_root=args.results, out=args.out))
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -234,6 +249,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
         p.add_argument("--slurm-extra", action="append", default=[], metavar="key=value")
 
+    p = sub.add_parser("report", help="tables and figures of an experiment from stored runs")
+    p.add_argument("experiment")
+    p.add_argument("--results", default=None)
+    p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
+    p.set_defaults(func=_cmd_report)
+
     p = sub.add_parser("demos", help="generate expert demonstrations for a task")
     p.add_argument("task")
     p.add_argument("--n", type=int, default=10, help="episodes to keep")
@@ -265,3 +286,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mp1bench: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `mp1bench ... | head`
+        sys.stderr.close()
+        return 0

@@ -134,9 +134,12 @@ class Trainer:
             return read_json(self.run.summary)
         self._write_spec()
         self.run.error.unlink(missing_ok=True)
+        from mp1bench.store import append_jsonl as _append
+
+        _append(self.run.path / "where.jsonl", {**_where(), "time": datetime.now(UTC).isoformat()})
         try:
             return self._train()
-        except (Preempted, KeyboardInterrupt):
+        except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
             raise
         except BaseException as exc:
             write_json(

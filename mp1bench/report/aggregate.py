@@ -13,8 +13,16 @@ from mp1bench.report import protocols, stats
 GROUP_COLUMNS = {"easy": "easy", "medium": "medium", "hard": "hard", "very_hard": "very_hard"}
 KEYS = ["group", "variant", "method", "task"]
 # Tasks per Table 1 column in the paper (the "[k/n tasks]" marks count against these).
-TABLE1_COUNTS = {"adroit-hammer": 1, "adroit-door": 1, "adroit-pen": 1, "easy": 21, "medium": 4,
-                 "hard": 4, "very_hard": 5, "average": 37}
+TABLE1_COUNTS = {
+    "adroit-hammer": 1,
+    "adroit-door": 1,
+    "adroit-pen": 1,
+    "easy": 21,
+    "medium": 4,
+    "hard": 4,
+    "very_hard": 5,
+    "average": 37,
+}
 
 
 def main_rows(df: pd.DataFrame) -> pd.DataFrame:
@@ -23,8 +31,9 @@ def main_rows(df: pd.DataFrame) -> pd.DataFrame:
     return df[plain]
 
 
-def per_task(df: pd.DataFrame, score: str = "top5", ddof: int = protocols.DEFAULT_DDOF
-             ) -> pd.DataFrame:
+def per_task(
+    df: pd.DataFrame, score: str = "top5", ddof: int = protocols.DEFAULT_DDOF
+) -> pd.DataFrame:
     """Return one row per (group, variant, method, task): seed mean/std of `score` in percent,
     inference ms mean/std, seeds done of seeds asked, and the Wilson 95% interval (percent) of
     the final evaluation's episodes pooled over seeds."""
@@ -37,15 +46,28 @@ def per_task(df: pd.DataFrame, score: str = "top5", ddof: int = protocols.DEFAUL
         k, n = int(sum(sum(map(bool, f)) for f in finals)), int(sum(len(f) for f in finals))
         lo, hi = stats.wilson_interval(k, n)
         first = cell.iloc[0]
-        out.append({
-            **dict(zip(KEYS, key)), "suite": first["suite"], "difficulty": first["difficulty"],
-            "in_table1": bool(first["in_table1"]), "overrides": first["overrides"],
-            "runtime": first["runtime"], "n_done": len(done), "n_seeds": len(cell),
-            "mean": mean, "std": std, "infer_ms": ims, "infer_std": istd,
-            "nfe": done["nfe"].dropna().iloc[0] if done["nfe"].notna().any() else np.nan,
-            "final_k": k, "final_n": n, "wilson_lo": 100 * lo, "wilson_hi": 100 * hi,
-            "detail": "; ".join(sorted({d for d in cell["detail"].dropna() if d})),
-        })
+        out.append(
+            {
+                **dict(zip(KEYS, key)),
+                "suite": first["suite"],
+                "difficulty": first["difficulty"],
+                "in_table1": bool(first["in_table1"]),
+                "overrides": first["overrides"],
+                "runtime": first["runtime"],
+                "n_done": len(done),
+                "n_seeds": len(cell),
+                "mean": mean,
+                "std": std,
+                "infer_ms": ims,
+                "infer_std": istd,
+                "nfe": done["nfe"].dropna().iloc[0] if done["nfe"].notna().any() else np.nan,
+                "final_k": k,
+                "final_n": n,
+                "wilson_lo": 100 * lo,
+                "wilson_hi": 100 * hi,
+                "detail": "; ".join(sorted({d for d in cell["detail"].dropna() if d})),
+            }
+        )
     return pd.DataFrame(out)
 
 
@@ -61,8 +83,12 @@ def columns_of(tasks: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return cols
 
 
-def reduce_columns(columns: dict[str, pd.DataFrame], value: str = "mean", spread: str = "std",
-                   counts: dict[str, int] | None = None) -> dict[str, dict[str, float]]:
+def reduce_columns(
+    columns: dict[str, pd.DataFrame],
+    value: str = "mean",
+    spread: str = "std",
+    counts: dict[str, int] | None = None,
+) -> dict[str, dict[str, float]]:
     """Return per column {mean, std, done, total}: the paper's mean over the column's tasks and
     mean of their stds (`protocols.aggregate_tasks`), over tasks with at least one done seed."""
     out = {}
@@ -74,17 +100,21 @@ def reduce_columns(columns: dict[str, pd.DataFrame], value: str = "mean", spread
     return out
 
 
-def by_method(tasks: pd.DataFrame, value: str = "mean", spread: str = "std"
-              ) -> dict[str, dict[str, dict[str, float]]]:
+def by_method(
+    tasks: pd.DataFrame, value: str = "mean", spread: str = "std"
+) -> dict[str, dict[str, dict[str, float]]]:
     """Return method -> Table 1 column -> {mean, std, done, total} for one group's tasks."""
-    return {m: reduce_columns(columns_of(t), value, spread, TABLE1_COUNTS)
-            for m, t in tasks.groupby("method", sort=False)}
+    return {
+        m: reduce_columns(columns_of(t), value, spread, TABLE1_COUNTS)
+        for m, t in tasks.groupby("method", sort=False)
+    }
 
 
 def score_matrix(df: pd.DataFrame, score: str = "top5") -> np.ndarray:
     """Return a task x seed matrix of `score` (NaN for missing cells) of one method's cells."""
     piv = df.assign(**{score: df[score].astype(float)}).pivot_table(
-        index="task", columns="seed", values=score, aggfunc="first", dropna=False)
+        index="task", columns="seed", values=score, aggfunc="first", dropna=False
+    )
     return piv.to_numpy(dtype=float)
 
 
@@ -96,13 +126,22 @@ def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataF
         mat = score_matrix(cells)
         mat = mat[~np.all(np.isnan(mat), axis=1)]
         point, lo, hi = stats.stratified_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
-        out.append({"method": method, "iqm": 100 * point, "lo": 100 * lo, "hi": 100 * hi,
-                    "tasks": mat.shape[0], "runs": int(np.sum(~np.isnan(mat)))})
+        out.append(
+            {
+                "method": method,
+                "iqm": 100 * point,
+                "lo": 100 * lo,
+                "hi": 100 * hi,
+                "tasks": mat.shape[0],
+                "runs": int(np.sum(~np.isnan(mat))),
+            }
+        )
     return pd.DataFrame(out)
 
 
-def improvement(df: pd.DataFrame, x: str, y: str, reps: int = 2000, seed: int = 0
-                ) -> tuple[float, float, float, int] | None:
+def improvement(
+    df: pd.DataFrame, x: str, y: str, reps: int = 2000, seed: int = 0
+) -> tuple[float, float, float, int] | None:
     """Return (P(x > y), low, high, tasks) over the tasks both methods have runs on, or None."""
     done = df[df["state"] == "done"]
     tx, ty = set(done[done.method == x].task), set(done[done.method == y].task)
@@ -124,8 +163,16 @@ def curves(df: pd.DataFrame, ddof: int = protocols.DEFAULT_DDOF) -> pd.DataFrame
                 by_epoch.setdefault(int(e), []).append(100.0 * float(r))
         for e in sorted(by_epoch):
             m, s = protocols.aggregate_seeds(by_epoch[e], ddof)
-            rows.append({"method": method, "task": task, "epoch": e, "mean": m, "std": s,
-                         "n": len(by_epoch[e])})
+            rows.append(
+                {
+                    "method": method,
+                    "task": task,
+                    "epoch": e,
+                    "mean": m,
+                    "std": s,
+                    "n": len(by_epoch[e]),
+                }
+            )
     return pd.DataFrame(rows, columns=["method", "task", "epoch", "mean", "std", "n"])
 
 
@@ -138,9 +185,18 @@ def sweep(tasks: pd.DataFrame, x_of: Any) -> pd.DataFrame:
     rows = []
     for (method, x), g in t.groupby(["method", "x"], sort=True):
         m, s = protocols.aggregate_tasks(g["mean"], g["std"])
-        rows.append({"method": method, "x": float(x), "mean": m, "std": s, "tasks": len(g),
-                     "infer_ms": float(np.nanmean(g["infer_ms"])) if g["infer_ms"].notna().any()
-                     else np.nan})
+        rows.append(
+            {
+                "method": method,
+                "x": float(x),
+                "mean": m,
+                "std": s,
+                "tasks": len(g),
+                "infer_ms": float(np.nanmean(g["infer_ms"]))
+                if g["infer_ms"].notna().any()
+                else np.nan,
+            }
+        )
     return pd.DataFrame(rows, columns=["method", "x", "mean", "std", "tasks", "infer_ms"])
 
 
@@ -150,9 +206,16 @@ def provenance(df: pd.DataFrame) -> dict[str, Any]:
     src = done if len(done) else df
 
     def vals(col: str) -> list[Any]:
-        return sorted({int(v) if isinstance(v, float) and v.is_integer() else v
-                       for v in src[col].dropna()}, key=str)
+        return sorted(
+            {int(v) if isinstance(v, float) and v.is_integer() else v for v in src[col].dropna()},
+            key=str,
+        )
 
-    return {"profiles": vals("profile"), "epochs": vals("epochs"),
-            "episodes": vals("eval_episodes"), "seeds": sorted({int(s) for s in df["seed"]}),
-            "done": len(done), "total": len(df)}
+    return {
+        "profiles": vals("profile"),
+        "epochs": vals("epochs"),
+        "episodes": vals("eval_episodes"),
+        "seeds": sorted({int(s) for s in df["seed"]}),
+        "done": len(done),
+        "total": len(df),
+    }

@@ -15,12 +15,14 @@ from mp1bench.report.collect import collect
 
 log = logging.getLogger(__name__)
 HARNESS = ("dp3", "simple_dp3", "flowpolicy", "mp1")
-FLOW_NOTE = ("share_r_equals_t is the share of each batch trained with r = t (the released "
-             "code's flow_ratio). The paper's text calls its ratio the share with r ≠ t and labels "
-             "ratio 0 'r = t'; read literally, share_r_equals_t = 1 - the paper's ratio. Each cell "
-             "shows the paper's row under both readings: 'ratio=share' (the code's meaning) and "
-             "'ratio=1-share' (the text's meaning); the ends (0 and 1) tell which one the paper's "
-             "numbers follow")
+FLOW_NOTE = (
+    "share_r_equals_t is the share of each batch trained with r = t (the released "
+    "code's flow_ratio). The paper's text calls its ratio the share with r ≠ t and labels "
+    "ratio 0 'r = t'; read literally, share_r_equals_t = 1 - the paper's ratio. Each cell "
+    "shows the paper's row under both readings: 'ratio=share' (the code's meaning) and "
+    "'ratio=1-share' (the text's meaning); the ends (0 and 1) tell which one the paper's "
+    "numbers follow"
+)
 
 
 def _label(method: str) -> str:
@@ -57,22 +59,33 @@ def _per_task_table(tasks: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for _, t in tasks.iterrows():
         done = t["n_done"] > 0
-        rows.append({
-            "Group": t["group"], "Variant": t["variant"], "Method": _label(t["method"]),
-            "Task": t["task"], "Difficulty": t["difficulty"],
-            "Seeds": f"{t['n_done']}/{t['n_seeds']}",
-            "Top-5 success %": tb.fmt_pm(t["mean"], t["std"]) if done else tb.MISSING,
-            "Final eval episodes": f"{t['final_k']}/{t['final_n']}" if t["final_n"] else "—",
-            "Wilson 95% %": (f"[{t['wilson_lo']:.1f}, {t['wilson_hi']:.1f}]"
-                             if t["final_n"] else "—"),
-            "Infer ms": tb.fmt_pm(t["infer_ms"], t["infer_std"], 2) if done else "—",
-            "Note": t["detail"],
-        })
+        rows.append(
+            {
+                "Group": t["group"],
+                "Variant": t["variant"],
+                "Method": _label(t["method"]),
+                "Task": t["task"],
+                "Difficulty": t["difficulty"],
+                "Seeds": f"{t['n_done']}/{t['n_seeds']}",
+                "Top-5 success %": tb.fmt_pm(t["mean"], t["std"]) if done else tb.MISSING,
+                "Final eval episodes": f"{t['final_k']}/{t['final_n']}" if t["final_n"] else "—",
+                "Wilson 95% %": (
+                    f"[{t['wilson_lo']:.1f}, {t['wilson_hi']:.1f}]" if t["final_n"] else "—"
+                ),
+                "Infer ms": tb.fmt_pm(t["infer_ms"], t["infer_std"], 2) if done else "—",
+                "Note": t["detail"],
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def _ablation(tasks: pd.DataFrame, group: str, variants: list[tuple[str, str]],
-              columns: list[str], paper_text: Any) -> pd.DataFrame:
+def _ablation(
+    tasks: pd.DataFrame,
+    group: str,
+    variants: list[tuple[str, str]],
+    columns: list[str],
+    paper_text: Any,
+) -> pd.DataFrame:
     """Return rows = variants (name, label), columns = tasks + Average, paper text beside."""
     g = tasks[tasks.group == group]
     rows = []
@@ -114,20 +127,31 @@ def _tables(df: pd.DataFrame, tasks: pd.DataFrame) -> dict[str, tuple[pd.DataFra
     main_cells = agg.main_rows(df)
     main = tasks[tasks.variant.eq("default") & tasks.runtime.map(lambda r: not r)]
     out: dict[str, tuple[pd.DataFrame, str, str]] = {}
-    out["table1"] = (_table1(main, "mean", "std", "table1"), "Table 1: success rate (%)",
-                     "Per seed the mean of the 5 best evaluations; per task mean ± std over "
-                     "seeds; a column is the mean over its tasks, ± the mean of per-task stds; "
-                     "Average is over the 37 tasks; [k/n tasks] marks a partial column")
-    out["inference"] = (_table1(main, "infer_ms", "infer_std", "inference"),
-                        "Table 2: inference time (ms per action chunk) and NFE",
-                        "Median per run, then mean ± std over seeds and over tasks as in Table 1")
+    out["table1"] = (
+        _table1(main, "mean", "std", "table1"),
+        "Table 1: success rate (%)",
+        "Per seed the mean of the 5 best evaluations; per task mean ± std over "
+        "seeds; a column is the mean over its tasks, ± the mean of per-task stds; "
+        "Average is over the 37 tasks; [k/n tasks] marks a partial column",
+    )
+    out["inference"] = (
+        _table1(main, "infer_ms", "infer_std", "inference"),
+        "Table 2: inference time (ms per action chunk) and NFE",
+        "Median per run, then mean ± std over seeds and over tasks as in Table 1",
+    )
     disp = {"on": "MP1", "off": "-Loss_dis"}
     dv = _variants(tasks, "dispersive", ["on", "off"])
-    out["dispersive"] = (_ablation(
-        tasks, "dispersive", [(v, f"{v} ({disp.get(v, v)})") for v in dv],
-        _columns(tasks, "dispersive", _paper_cols("dispersive")),
-        lambda v, c: _paren(paper.paper_text("dispersive", disp.get(v, ""), c))),
-        "Ablation: dispersive loss (success %)", "'off' = -Loss_dis (dispersive=false)")
+    out["dispersive"] = (
+        _ablation(
+            tasks,
+            "dispersive",
+            [(v, f"{v} ({disp.get(v, v)})") for v in dv],
+            _columns(tasks, "dispersive", _paper_cols("dispersive")),
+            lambda v, c: _paren(paper.paper_text("dispersive", disp.get(v, ""), c)),
+        ),
+        "Ablation: dispersive loss (success %)",
+        "'off' = -Loss_dis (dispersive=false)",
+    )
     fv = _variants(tasks, "flow_ratio", [f"share_r_eq_t={s:g}" for s in (0, 0.25, 0.5, 0.75, 1)])
 
     def flow_text(v: str, c: str) -> str:
@@ -136,24 +160,43 @@ def _tables(df: pd.DataFrame, tasks: pd.DataFrame) -> dict[str, tuple[pd.DataFra
         text = _cell_of("flow_ratio", paper.flow_ratio_label(1.0 - s), c)
         return f" (paper, ratio=share: {code}; ratio=1-share: {text})"
 
-    out["flow_ratio"] = (_ablation(
-        tasks, "flow_ratio", [(v, v) for v in fv],
-        _columns(tasks, "flow_ratio", _paper_cols("flow_ratio")), flow_text),
-        "Ablation: flow ratio (success %)", FLOW_NOTE)
+    out["flow_ratio"] = (
+        _ablation(
+            tasks,
+            "flow_ratio",
+            [(v, v) for v in fv],
+            _columns(tasks, "flow_ratio", _paper_cols("flow_ratio")),
+            flow_text,
+        ),
+        "Ablation: flow ratio (success %)",
+        FLOW_NOTE,
+    )
     cv = _variants(tasks, "cfg_form", ["released", "learned_null"])
-    out["cfg_form"] = (_ablation(tasks, "cfg_form", [(v, v) for v in cv],
-                                 _columns(tasks, "cfg_form", _paper_cols("dispersive")),
-                                 lambda v, c: ""),
-                       "Ablation: CFG form (success %)",
-                       "released = the released code's u(z, t, t | c) guidance branch; "
-                       "learned_null = the paper's unconditional branch; the paper reports none")
-    out["per_task"] = (_per_task_table(tasks), "Per-task results with Wilson intervals",
-                       "Wilson 95% score interval of the final evaluation's episodes pooled over "
-                       "seeds (one checkpoint's success; the top-5 score has no binomial interval)")
-    out["iqm"] = (_iqm_table(main_cells), "IQM and probability of improvement",
-                  "IQM of top-5 scores over tasks x seeds with a stratified bootstrap 95% CI "
-                  "(2000 resamplings of seeds within tasks, RNG seed 0); P(MP1 > X) averaged "
-                  "over the tasks both have")
+    out["cfg_form"] = (
+        _ablation(
+            tasks,
+            "cfg_form",
+            [(v, v) for v in cv],
+            _columns(tasks, "cfg_form", _paper_cols("dispersive")),
+            lambda v, c: "",
+        ),
+        "Ablation: CFG form (success %)",
+        "released = the released code's u(z, t, t | c) guidance branch; "
+        "learned_null = the paper's unconditional branch; the paper reports none",
+    )
+    out["per_task"] = (
+        _per_task_table(tasks),
+        "Per-task results with Wilson intervals",
+        "Wilson 95% score interval of the final evaluation's episodes pooled over "
+        "seeds (one checkpoint's success; the top-5 score has no binomial interval)",
+    )
+    out["iqm"] = (
+        _iqm_table(main_cells),
+        "IQM and probability of improvement",
+        "IQM of top-5 scores over tasks x seeds with a stratified bootstrap 95% CI "
+        "(2000 resamplings of seeds within tasks, RNG seed 0); P(MP1 > X) averaged "
+        "over the tasks both have",
+    )
     return out
 
 
@@ -169,12 +212,20 @@ def _iqm_table(main_cells: pd.DataFrame) -> pd.DataFrame:
     iqm = agg.iqm_by_method(main_cells) if len(main_cells) else pd.DataFrame()
     rows = []
     for _, r in iqm.iterrows():
-        poi = (agg.improvement(main_cells, "mp1", r["method"])
-               if r["method"] != "mp1" and "mp1" in set(iqm.method) else None)
-        rows.append({"Method": _label(r["method"]), "Tasks": r["tasks"], "Runs": r["runs"],
-                     "IQM %": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]",
-                     "P(MP1 > method)": (f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
-                                         if poi else "—")})
+        poi = (
+            agg.improvement(main_cells, "mp1", r["method"])
+            if r["method"] != "mp1" and "mp1" in set(iqm.method)
+            else None
+        )
+        rows.append(
+            {
+                "Method": _label(r["method"]),
+                "Tasks": r["tasks"],
+                "Runs": r["runs"],
+                "IQM %": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]",
+                "P(MP1 > method)": (f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]" if poi else "—"),
+            }
+        )
     return pd.DataFrame(rows, columns=["Method", "Tasks", "Runs", "IQM %", "P(MP1 > method)"])
 
 
@@ -188,14 +239,24 @@ def _figures(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> dict[str, Pat
     for m, t in main[main.n_done > 0].groupby("method", sort=False):
         red = agg.reduce_columns({"all": t}, "mean", "std")["all"]
         ms = agg.reduce_columns({"all": t}, "infer_ms", "infer_std")["all"]
-        pm, ps = paper.paper_value("inference", m, "average"), paper.paper_value(
-            "table1", m, "average")
-        pts.append({"method": _label(m), "infer_ms": ms["mean"], "success": red["mean"],
-                    "paper_ms": pm[0] if pm else None, "paper_success": ps[0] if ps else None})
+        pm, ps = (
+            paper.paper_value("inference", m, "average"),
+            paper.paper_value("table1", m, "average"),
+        )
+        pts.append(
+            {
+                "method": _label(m),
+                "infer_ms": ms["mean"],
+                "success": red["mean"],
+                "paper_ms": pm[0] if pm else None,
+                "paper_success": ps[0] if ps else None,
+            }
+        )
     pts_df = pd.DataFrame(pts)
     if len(pts_df) and pts_df.infer_ms.notna().any():
         out["success_vs_time"] = plots.scatter_success_time(
-            pts_df[pts_df.infer_ms.notna()], fdir / "success_vs_time.png", sub(main_cells))
+            pts_df[pts_df.infer_ms.notna()], fdir / "success_vs_time.png", sub(main_cells)
+        )
     else:
         out["success_vs_time"] = "no data (no finished run of a plain training group)"
     cg = df[(df.group == "curves")] if (df.group == "curves").any() else main_cells
@@ -203,27 +264,49 @@ def _figures(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> dict[str, Pat
     keep = list(dict.fromkeys(cur.task))[:4]
     if len(cur):
         out["learning_curves"] = plots.learning_curves(
-            cur[cur.task.isin(keep)], fdir / "learning_curves.png",
-            sub(cg) + (f" First 4 of {len(set(cur.task))} tasks." if len(set(cur.task)) > 4
-                       else ""))
+            cur[cur.task.isin(keep)],
+            fdir / "learning_curves.png",
+            sub(cg)
+            + (f" First 4 of {len(set(cur.task))} tasks." if len(set(cur.task)) > 4 else ""),
+        )
     else:
         out["learning_curves"] = "no data (no finished run with evaluations)"
     demos = agg.sweep(tasks[tasks.group == "demos"], lambda r: r["overrides"].get("n_demos"))
-    out["success_vs_demos"] = (plots.sweep_plot(
-        demos, "number of demonstrations", "Success vs number of demos",
-        fdir / "success_vs_demos.png", sub(df[df.group == "demos"]))
-        if len(demos) else "no data (no finished run of a 'demos' group)")
+    out["success_vs_demos"] = (
+        plots.sweep_plot(
+            demos,
+            "number of demonstrations",
+            "Success vs number of demos",
+            fdir / "success_vs_demos.png",
+            sub(df[df.group == "demos"]),
+        )
+        if len(demos)
+        else "no data (no finished run of a 'demos' group)"
+    )
     nfe_t = tasks[tasks.group.isin(["nfe", "ddim_steps"])].copy()
-    nfe_t["method"] = [m + (" (DDIM steps)" if g == "ddim_steps" else "")
-                       for m, g in zip(nfe_t.method, nfe_t.group)]
+    nfe_t["method"] = [
+        m + (" (DDIM steps)" if g == "ddim_steps" else "")
+        for m, g in zip(nfe_t.method, nfe_t.group)
+    ]
     nfe = agg.sweep(nfe_t, lambda r: r["runtime"].get("nfe", r["runtime"].get("ddim_steps")))
-    out["success_vs_nfe"] = (plots.sweep_plot(
-        nfe, "NFE (network evaluations per action chunk)", "Success vs NFE (final checkpoint)",
-        fdir / "success_vs_nfe.png", sub(df[df.group.isin(["nfe", "ddim_steps"])]), logx=True)
-        if len(nfe) else "no data (no re-evaluation of an 'nfe' or 'ddim_steps' group)")
+    out["success_vs_nfe"] = (
+        plots.sweep_plot(
+            nfe,
+            "NFE (network evaluations per action chunk)",
+            "Success vs NFE (final checkpoint)",
+            fdir / "success_vs_nfe.png",
+            sub(df[df.group.isin(["nfe", "ddim_steps"])]),
+            logx=True,
+        )
+        if len(nfe)
+        else "no data (no re-evaluation of an 'nfe' or 'ddim_steps' group)"
+    )
     iqm = agg.iqm_by_method(main_cells) if (main_cells.state == "done").any() else pd.DataFrame()
-    out["iqm"] = (plots.iqm_plot(iqm, fdir / "iqm.png", sub(main_cells)) if len(iqm)
-                  else "no data (no finished run of a plain training group)")
+    out["iqm"] = (
+        plots.iqm_plot(iqm, fdir / "iqm.png", sub(main_cells))
+        if len(iqm)
+        else "no data (no finished run of a plain training group)"
+    )
     return out
 
 
@@ -254,7 +337,11 @@ def build_report(
         "- score per run: mean of the 5 best evaluation success rates (all when fewer than 5); "
         "NFE / DDIM sweeps are one re-evaluation of the final checkpoint.",
         f"- missing cells: {int((df.state == 'missing').sum())} of {len(df)} grid cells "
-        "(shown as '— missing', never dropped).", "", "## Tables", ""]
+        "(shown as '— missing', never dropped).",
+        "",
+        "## Tables",
+        "",
+    ]
     for tname, (table, title, extra) in _tables(df, tasks).items():
         cells = df
         if tname in ("dispersive", "flow_ratio", "cfg_form"):
@@ -263,8 +350,13 @@ def build_report(
             cells = agg.main_rows(df)
         caption = tb.caption_of(title, agg.provenance(cells) if len(cells) else prov, extra)
         tb.write_table(table, tname, caption, tdir)
-        lines += [f"### {title}", "", tb.to_markdown(table, caption),
-                  f"Files: `tables/{tname}.md`, `tables/{tname}.tex`, `tables/{tname}.csv`", ""]
+        lines += [
+            f"### {title}",
+            "",
+            tb.to_markdown(table, caption),
+            f"Files: `tables/{tname}.md`, `tables/{tname}.tex`, `tables/{tname}.csv`",
+            "",
+        ]
     lines += ["## Figures", ""]
     for fname, res in _figures(df, tasks, fdir).items():
         if isinstance(res, Path):

@@ -12,9 +12,31 @@ from mp1bench.report import protocols
 from mp1bench.store import RunDir, read_json, read_jsonl
 
 COLUMNS = [
-    "group", "variant", "method", "task", "suite", "difficulty", "in_table1", "seed", "run_id",
-    "state", "detail", "overrides", "runtime", "profile", "epochs", "eval_episodes", "eval_epochs",
-    "success_rates", "episodes", "top5", "final", "best", "infer_ms", "nfe", "n_params",
+    "group",
+    "variant",
+    "method",
+    "task",
+    "suite",
+    "difficulty",
+    "in_table1",
+    "seed",
+    "run_id",
+    "state",
+    "detail",
+    "overrides",
+    "runtime",
+    "profile",
+    "epochs",
+    "eval_episodes",
+    "eval_epochs",
+    "success_rates",
+    "episodes",
+    "top5",
+    "final",
+    "best",
+    "infer_ms",
+    "nfe",
+    "n_params",
     "profile_deviations",
 ]
 
@@ -26,8 +48,11 @@ def _task_meta(task: str) -> dict[str, Any]:
     for suite in registry.all_suites().values():
         if task in suite.task_names():
             info = suite.task_info(task)
-            return {"suite": info.suite, "difficulty": info.difficulty,
-                    "in_table1": bool(info.in_table1)}
+            return {
+                "suite": info.suite,
+                "difficulty": info.difficulty,
+                "in_table1": bool(info.in_table1),
+            }
     if task.startswith("adroit-"):
         return {"suite": "adroit", "difficulty": "adroit", "in_table1": True}
     return {"suite": "unknown", "difficulty": "unknown", "in_table1": False}
@@ -62,12 +87,20 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
         summ = read_json(run.summary) if run.done else {}
         rate = float(rec["success_rate"])
         return {
-            "state": "done", "detail": f"re-evaluation {variant} at the final epoch",
-            "profile": summ.get("profile"), "epochs": summ.get("epochs"),
-            "eval_episodes": len(rec.get("success", [])), "eval_epochs": [rec.get("epoch")],
-            "success_rates": [rate], "episodes": [list(rec.get("success", []))],
-            "top5": rate, "final": rate, "best": rate, "infer_ms": rec.get("infer_ms_median"),
-            "nfe": rec.get("nfe"), "n_params": summ.get("n_params"),
+            "state": "done",
+            "detail": f"re-evaluation {variant} at the final epoch",
+            "profile": summ.get("profile"),
+            "epochs": summ.get("epochs"),
+            "eval_episodes": len(rec.get("success", [])),
+            "eval_epochs": [rec.get("epoch")],
+            "success_rates": [rate],
+            "episodes": [list(rec.get("success", []))],
+            "top5": rate,
+            "final": rate,
+            "best": rate,
+            "infer_ms": rec.get("infer_ms_median"),
+            "nfe": rec.get("nfe"),
+            "n_params": summ.get("n_params"),
             "profile_deviations": summ.get("profile_deviations", []),
         }
     if not run.done:
@@ -82,13 +115,20 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
     evals = run.read_evals()
     rates = [float(e["success_rate"]) for e in evals] or list(summ.get("success_rates", []))
     return {
-        "state": "done", "detail": "", "profile": summ.get("profile"),
-        "epochs": summ.get("epochs"), "eval_episodes": summ.get("eval_episodes"),
+        "state": "done",
+        "detail": "",
+        "profile": summ.get("profile"),
+        "epochs": summ.get("epochs"),
+        "eval_episodes": summ.get("eval_episodes"),
         "eval_epochs": [int(e["epoch"]) for e in evals] or list(summ.get("eval_epochs", [])),
-        "success_rates": rates, "episodes": [list(e.get("success", [])) for e in evals],
-        "top5": protocols.paper_top5(rates), "final": protocols.final(rates),
-        "best": protocols.best(rates), "infer_ms": summ.get("infer_ms_median"),
-        "nfe": summ.get("nfe"), "n_params": summ.get("n_params"),
+        "success_rates": rates,
+        "episodes": [list(e.get("success", [])) for e in evals],
+        "top5": protocols.paper_top5(rates),
+        "final": protocols.final(rates),
+        "best": protocols.best(rates),
+        "infer_ms": summ.get("infer_ms_median"),
+        "nfe": summ.get("nfe"),
+        "n_params": summ.get("n_params"),
         "profile_deviations": summ.get("profile_deviations", []),
     }
 
@@ -108,14 +148,28 @@ def collect(experiment: str, results_root: str | Path | None = None) -> pd.DataF
         spec_v = next((v for v in variants if v.get("name", "default") == job.variant), {})
         runtime = _parse_kv(job.runtime)
         row = _empty(
-            group=job.group, variant=job.variant, method=job.spec.method, task=job.spec.task,
-            seed=job.spec.seed, run_id=job.spec.run_id, runtime=runtime,
-            overrides=dict(spec_v.get("overrides", {})), profile=job.spec.profile,
-            epochs=job.spec.train.get("epochs"), eval_episodes=job.spec.train.get("eval_episodes"),
+            group=job.group,
+            variant=job.variant,
+            method=job.spec.method,
+            task=job.spec.task,
+            seed=job.spec.seed,
+            run_id=job.spec.run_id,
+            runtime=runtime,
+            overrides=dict(spec_v.get("overrides", {})),
+            profile=job.spec.profile,
+            epochs=job.spec.train.get("epochs"),
+            eval_episodes=job.spec.train.get("eval_episodes"),
             **_task_meta(job.spec.task),
         )
-        row.update({k: v for k, v in _read_run(RunDir.of(job.spec.run_id, results_root),
-                                                 runtime, job.variant).items() if v is not None})
+        row.update(
+            {
+                k: v
+                for k, v in _read_run(
+                    RunDir.of(job.spec.run_id, results_root), runtime, job.variant
+                ).items()
+                if v is not None
+            }
+        )
         rows.append(row)
     missing = set(expansion.missing_tasks)
     for gname, group in groups.items():
@@ -124,11 +178,18 @@ def collect(experiment: str, results_root: str | Path | None = None) -> pd.DataF
             for variant in group.get("variants", [{"name": "default"}]):
                 for method in group["methods"]:
                     for seed in group["seeds"]:
-                        rows.append(_empty(
-                            group=gname, variant=variant.get("name", "default"), method=method,
-                            task=task, seed=seed, detail="task not installed",
-                            overrides=dict(variant.get("overrides", {})),
-                            runtime=dict(variant.get("runtime", {})),
-                            profile=group.get("profile", expansion.profile), **_task_meta(task),
-                        ))
+                        rows.append(
+                            _empty(
+                                group=gname,
+                                variant=variant.get("name", "default"),
+                                method=method,
+                                task=task,
+                                seed=seed,
+                                detail="task not installed",
+                                overrides=dict(variant.get("overrides", {})),
+                                runtime=dict(variant.get("runtime", {})),
+                                profile=group.get("profile", expansion.profile),
+                                **_task_meta(task),
+                            )
+                        )
     return pd.DataFrame(rows, columns=COLUMNS)

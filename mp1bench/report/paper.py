@@ -12,16 +12,33 @@ from mp1bench.errors import UserError
 
 PAPER_CSV = Path(__file__).resolve().parents[2] / "results" / "paper.csv"
 TABLE1_COLUMNS = (
-    "adroit-hammer", "adroit-door", "adroit-pen", "easy", "medium", "hard", "very_hard", "average"
+    "adroit-hammer",
+    "adroit-door",
+    "adroit-pen",
+    "easy",
+    "medium",
+    "hard",
+    "very_hard",
+    "average",
 )
 COLUMN_LABELS = {
-    "adroit-hammer": "Adroit Hammer", "adroit-door": "Adroit Door", "adroit-pen": "Adroit Pen",
-    "easy": "MW Easy (21)", "medium": "MW Medium (4)", "hard": "MW Hard (4)",
-    "very_hard": "MW Very Hard (5)", "average": "Average (37)",
+    "adroit-hammer": "Adroit Hammer",
+    "adroit-door": "Adroit Door",
+    "adroit-pen": "Adroit Pen",
+    "easy": "MW Easy (21)",
+    "medium": "MW Medium (4)",
+    "hard": "MW Hard (4)",
+    "very_hard": "MW Very Hard (5)",
+    "average": "Average (37)",
 }
 METHOD_LABELS = {
-    "dp": "DP", "adaflow": "AdaFlow", "cp": "CP", "dp3": "DP3", "simple_dp3": "Simple DP3",
-    "flowpolicy": "FlowPolicy", "mp1": "MP1",
+    "dp": "DP",
+    "adaflow": "AdaFlow",
+    "cp": "CP",
+    "dp3": "DP3",
+    "simple_dp3": "Simple DP3",
+    "flowpolicy": "FlowPolicy",
+    "mp1": "MP1",
 }
 # The dispersive ablation's rows, by the harness variant name.
 DISPERSIVE_ROWS = {"on": "MP1", "off": "-Loss_dis"}

@@ -29,13 +29,20 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
     fig, ax = plt.subplots(figsize=FIGSIZE)
     for _, p in points.iterrows():
         ax.scatter(p["infer_ms"], p["success"], s=60)
-        ax.annotate(p["method"], (p["infer_ms"], p["success"]), xytext=(4, 4),
-                    textcoords="offset points")
+        ax.annotate(
+            p["method"], (p["infer_ms"], p["success"]), xytext=(4, 4), textcoords="offset points"
+        )
         if "paper_ms" in p and pd.notna(p.get("paper_ms")):
-            ax.scatter(p["paper_ms"], p["paper_success"], s=60, facecolors="none",
-                       edgecolors="grey")
-            ax.annotate(f"{p['method']} (paper)", (p["paper_ms"], p["paper_success"]),
-                        xytext=(4, -10), textcoords="offset points", color="grey")
+            ax.scatter(
+                p["paper_ms"], p["paper_success"], s=60, facecolors="none", edgecolors="grey"
+            )
+            ax.annotate(
+                f"{p['method']} (paper)",
+                (p["paper_ms"], p["paper_success"]),
+                xytext=(4, -10),
+                textcoords="offset points",
+                color="grey",
+            )
     ax.set_xscale("log")
     ax.set_xlabel("inference time per action chunk (ms, log scale)")
     ax.set_ylabel("success rate (%)")
@@ -53,25 +60,30 @@ def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
     for ax, task in zip(axes.flat, tasks):
         for method, c in curves[curves["task"] == task].groupby("method", sort=False):
             line = ax.plot(c["epoch"], c["mean"], marker="o", ms=3, label=method)[0]
-            ax.fill_between(c["epoch"], c["mean"] - c["std"].fillna(0),
-                            c["mean"] + c["std"].fillna(0), alpha=0.2, color=line.get_color())
+            ax.fill_between(
+                c["epoch"],
+                c["mean"] - c["std"].fillna(0),
+                c["mean"] + c["std"].fillna(0),
+                alpha=0.2,
+                color=line.get_color(),
+            )
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("epoch")
-    for ax in list(axes.flat)[len(tasks):]:
+    for ax in list(axes.flat)[len(tasks) :]:
         ax.axis("off")
     axes[0][0].set_ylabel("success rate (%)")
     axes[0][0].legend(fontsize=7)
     return _save(fig, path, subtitle)
 
 
-def sweep_plot(sweep: pd.DataFrame, xlabel: str, title: str, path: Path, subtitle: str,
-               logx: bool = False) -> Path:
+def sweep_plot(
+    sweep: pd.DataFrame, xlabel: str, title: str, path: Path, subtitle: str, logx: bool = False
+) -> Path:
     """Draw mean success (%) against x per method with error bars (columns method, x, mean,
     std)."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
     for method, s in sweep.groupby("method", sort=False):
-        ax.errorbar(s["x"], s["mean"], yerr=s["std"].fillna(0), marker="o", capsize=3,
-                    label=method)
+        ax.errorbar(s["x"], s["mean"], yerr=s["std"].fillna(0), marker="o", capsize=3, label=method)
     if logx:
         ax.set_xscale("log")
     ax.set_xlabel(xlabel)

@@ -64,5 +64,7 @@ def aggregate_tasks(
     m = np.asarray(means, dtype=float).ravel()
     s = np.asarray(stds, dtype=float).ravel()
     m, s = m[~np.isnan(m)], s[~np.isnan(s)]
-    return (float(m.mean()) if m.size else float("nan"),
-            float(s.mean()) if s.size else float("nan"))
+    return (
+        float(m.mean()) if m.size else float("nan"),
+        float(s.mean()) if s.size else float("nan"),
+    )

@@ -20,8 +20,7 @@ def fmt_pm(mean: float | None, std: float | None, digits: int = 1) -> str:
     return f"{mean:.{digits}f}±{std:.{digits}f}"
 
 
-def cell(ours: dict | None, paper: str | None, digits: int = 1, paper_label: str = "paper"
-         ) -> str:
+def cell(ours: dict | None, paper: str | None, digits: int = 1, paper_label: str = "paper") -> str:
     """Return one table cell: our mean±std (with "[k/n tasks]" when partial, "— missing" when
     absent) followed by "(paper <printed value>)" when the paper has the cell."""
     if ours is None or not ours.get("done"):
@@ -36,9 +35,11 @@ def cell(ours: dict | None, paper: str | None, digits: int = 1, paper_label: str
 def caption_of(title: str, prov: dict, extra: str = "") -> str:
     """Return a caption: title, extra text, and the profile/epochs/episodes/seeds behind it."""
     profiles = prov.get("profiles") or ["?"]
-    src = (f"profile {', '.join(map(str, profiles))}; epochs {_join(prov.get('epochs'))}; "
-           f"{_join(prov.get('episodes'))} episodes per evaluation; seeds "
-           f"{_join(prov.get('seeds'))}; {prov.get('done', 0)}/{prov.get('total', 0)} runs done")
+    src = (
+        f"profile {', '.join(map(str, profiles))}; epochs {_join(prov.get('epochs'))}; "
+        f"{_join(prov.get('episodes'))} episodes per evaluation; seeds "
+        f"{_join(prov.get('seeds'))}; {prov.get('done', 0)}/{prov.get('total', 0)} runs done"
+    )
     parts = [title, extra, src]
     if any(p != "paper" for p in profiles):
         parts.append(REDUCED.capitalize())
@@ -52,8 +53,12 @@ def _join(values: list | None) -> str:
 def to_markdown(table: pd.DataFrame, caption: str) -> str:
     """Return the table as a Markdown pipe table under its caption."""
     head = [str(c) for c in table.columns]
-    lines = [f"**{caption}**", "", "| " + " | ".join(head) + " |",
-             "|" + "|".join("---" for _ in head) + "|"]
+    lines = [
+        f"**{caption}**",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" for _ in head) + "|",
+    ]
     for _, row in table.iterrows():
         lines.append("| " + " | ".join(str(v).replace("|", "\\|") for v in row) + " |")
     return "\n".join(lines) + "\n"
@@ -61,8 +66,16 @@ def to_markdown(table: pd.DataFrame, caption: str) -> str:
 
 def _tex(text: object) -> str:
     s = str(text)
-    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"),
-                 ("#", r"\#"), ("±", r"$\pm$"), ("—", "---"), ("≠", r"$\neq$")):
+    for a, b in (
+        ("\\", r"\textbackslash{}"),
+        ("&", r"\&"),
+        ("%", r"\%"),
+        ("_", r"\_"),
+        ("#", r"\#"),
+        ("±", r"$\pm$"),
+        ("—", "---"),
+        ("≠", r"$\neq$"),
+    ):
         s = s.replace(a, b)
     return s
 
@@ -71,13 +84,24 @@ def to_latex(table: pd.DataFrame, caption: str, label: str) -> str:
     """Return the table as a LaTeX tabular inside a table environment with its caption."""
     spec = "l|" + "c" * (len(table.columns) - 1)
     rows = [" & ".join(_tex(v) for v in row) + r" \\" for _, row in table.iterrows()]
-    return "\n".join([
-        r"\begin{table*}[t]", r"\centering", r"\resizebox{\linewidth}{!}{",
-        rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
-        " & ".join(_tex(c) for c in table.columns) + r" \\", r"\midrule", *rows,
-        r"\bottomrule", r"\end{tabular}}", rf"\caption{{{_tex(caption)}}}",
-        rf"\label{{tab:{label}}}", r"\end{table*}", "",
-    ])
+    return "\n".join(
+        [
+            r"\begin{table*}[t]",
+            r"\centering",
+            r"\resizebox{\linewidth}{!}{",
+            rf"\begin{{tabular}}{{{spec}}}",
+            r"\toprule",
+            " & ".join(_tex(c) for c in table.columns) + r" \\",
+            r"\midrule",
+            *rows,
+            r"\bottomrule",
+            r"\end{tabular}}",
+            rf"\caption{{{_tex(caption)}}}",
+            rf"\label{{tab:{label}}}",
+            r"\end{table*}",
+            "",
+        ]
+    )
 
 
 def write_table(table: pd.DataFrame, name: str, caption: str, out_dir: Path) -> list[Path]:

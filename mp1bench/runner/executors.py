@@ -43,7 +43,7 @@ class RunJob(submitit.helpers.Checkpointable):
         self.raise_errors = raise_errors
 
     def __call__(self) -> dict[str, Any]:
-        from mp1bench.train import Trainer
+        from mp1bench.train import Preempted, Trainer
 
         spec = self.job.spec
         runtime = list(self.job.runtime)
@@ -63,6 +63,8 @@ class RunJob(submitit.helpers.Checkpointable):
             out["status"] = "done"
         except RunBusy as exc:
             out.update(status="busy", error=str(exc))
+        except Preempted as exc:  # checkpointed; a later sweep resumes it
+            out.update(status="preempted", error=str(exc))
         except Exception as exc:
             if self.raise_errors:
                 raise

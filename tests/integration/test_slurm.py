@@ -3,8 +3,8 @@ job arrays through submitit, requeue on a time limit resumed from the checkpoint
 a second sweep, and a failing run among finishing ones. The fake plugin's task suite and tiny
 policy keep runs short; results are written under tmp_path (the node is this machine).
 
-Wall time on 2 cores: about 4.5 minutes in all, of which the requeue test is about 3 (a 2-minute
-time limit has to run out once)."""
+Wall time on 2 cores: about 3 minutes in all, of which the requeue test is about 2 (a job with a
+2-minute limit has to be signalled and requeued once)."""
 
 import os
 import re
@@ -175,10 +175,12 @@ def test_sweep_is_a_job_array_that_finishes(fake_plugin, tmp_path, slurm_jobs):
 
 
 def test_time_limit_requeues_and_resumes_from_checkpoint(fake_plugin, tmp_path, slurm_jobs):
-    """A 2-minute limit, a signal 30 s before it, 40 epochs of 3 s: submitit checkpoints and
-    requeues the job at the signal, the requeued job resumes the run (about 3 minutes)."""
+    """A 2-minute limit with the signal 30 s before it, and 33 epochs of 3 s (about 100 s of
+    training): Slurm signals the job (30 to 60 s early: its resolution), the trainer finishes its
+    epoch and checkpoints, submitit requeues the job, and the requeued job resumes the run
+    (about 2 minutes in all on the one-node cluster)."""
     grid = GRID_4.replace('"fake-reach", "fake-reach-2"', '"fake-reach"').replace("0, 1", "0")
-    exp = setup_files(tmp_path, grid, epochs=40, eval_every=10, sleep_s=3.0)
+    exp = setup_files(tmp_path, grid, epochs=32, eval_every=8, sleep_s=3.0)
     out = sweep(
         exp,
         tmp_path,
@@ -188,21 +190,21 @@ def test_time_limit_requeues_and_resumes_from_checkpoint(fake_plugin, tmp_path, 
         "30",
         "--wait",
         jobs=slurm_jobs,
-        timeout=420,
+        timeout=480,
     )
     assert out.returncode == 0, out.stdout + out.stderr
     (rid,) = run_ids(exp)
     run = RunDir.of(rid, tmp_path / "results")
     assert run.done and not run.error.exists()
     log = next((tmp_path / "results" / "slurm").glob(f"*/{slurm_jobs[0]}_0_log.out")).read_text()
-    assert "Requeued job" in log, log  # the log is appended to across requeues
-    assert log.count("Starting with JobEnvironment") == 2, log
-    assert [e["epoch"] for e in read_jsonl(run.evals)] == [0, 10, 20, 30, 40]
+    requeues = log.count("Requeued job")  # submitit appends to one log across requeues
+    assert requeues >= 1, log
+    assert log.count("Starting with JobEnvironment") == requeues + 1, log
+    assert [e["epoch"] for e in read_jsonl(run.evals)] == [0, 8, 16, 24, 32]
     trained = [e["epoch"] for e in read_jsonl(run.train_log)]
-    assert sorted(set(trained)) == list(range(41))
-    # the checkpoint was written at the end of the epoch that got the signal: every epoch up
-    # to it trained once; only an epoch cut by the requeue's kill (none here) may repeat
-    assert max(trained.count(e) for e in trained) == 1, trained
+    # each allocation checkpointed at the end of the epoch that got the signal and the next one
+    # resumed after it: every epoch trained exactly once
+    assert trained == list(range(33)), trained
 
 
 GRID_3 = """

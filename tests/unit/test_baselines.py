@@ -14,15 +14,16 @@ from mp1bench.registry import get_policy_class
 
 SHAPES = Shapes(num_points=32, agent_pos_dim=3, action_dim=2)
 TINY = dict(down_dims=(16, 32), time_embed_dim=16, point_dim=16, state_sizes=(16, 16))
-STEPS = {"dp3": 150, "simple_dp3": 150, "flowpolicy": 600, "mp1": 400}
-# Measured drops of the sampled-action error: DP3 and Simple DP3 over 100x by 150 steps.
-# FlowPolicy's self-consistency target reaches the data only through the ~1% of draws whose r
-# hits a segment end, so its error falls from the segment ends backwards, slowly (about 5x by
-# 500-1000 steps); MP1's guided MeanFlow target moves with the net (about 4x by 400 steps,
-# still falling). Both are held to a 3x drop so that the test stays short and reliable.
-MIN_DROP = {"dp3": 10.0, "simple_dp3": 10.0, "flowpolicy": 3.0, "mp1": 3.0}
-
-
+STEPS = {"dp3": 150, "simple_dp3": 150, "flowpolicy": 800, "mp1": 400}
+SIZE = {"flowpolicy": dict(down_dims=(64, 128), time_embed_dim=32)}  # a little wider to fit
+# Every policy must cut the error of its sampled actions at least 10x. DP3 and Simple DP3 do
+# so by 150 steps (over 100x). FlowPolicy's self-consistency target reaches the data only
+# through the draws whose r hits a segment end, so it needs more steps and a wider net.
+# MP1 at one step plateaus at 3.5-4.7x here (lr 1e-3 or 3e-3, 400-800 steps, with or without
+# guidance, dispersive term, adaptive weight, wider time sampling, time scale 1/10/100/1000),
+# while its own 2- and 4-step samples reach 7-8.5x: the long interval (r=0, t=1) that one-step
+# sampling uses is learnt last. That is a measured shortfall, kept visible as a strict xfail.
+MIN_DROP = 10.0
 def tiny_windows(n: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:
     """Return n fixed windows with distinct clouds, agent_pos and action sequences."""
     gen = torch.Generator().manual_seed(seed)
@@ -38,7 +39,7 @@ def make_policy(name: str, **overrides):
     """Return a tiny policy `name` with a normaliser fit on the tiny dataset, and the data."""
     torch.manual_seed(0)
     cls = get_policy_class(name)
-    policy = cls(dataclasses.replace(cls.config_class(), **TINY, **overrides), SHAPES)
+    policy = cls(dataclasses.replace(cls.config_class(), **{**TINY, **overrides}), SHAPES)
     data = tiny_windows()
     policy.set_normalizer(MinMaxNormalizer.fit({k: v for k, v in data.items()}))
     return policy, data
@@ -55,9 +56,16 @@ def action_error(policy, data: dict[str, torch.Tensor]) -> tuple[float, torch.Te
     return (out - target).abs().mean().item(), out
 
 
-@pytest.mark.parametrize("name", ["dp3", "simple_dp3", "flowpolicy", "mp1"])
+MP1_SHORTFALL = pytest.mark.xfail(
+    strict=True, reason="MP1 one-step overfit plateaus at 3.5-4.7x in a short run (see above)"
+)
+
+
+@pytest.mark.parametrize(
+    "name", ["dp3", "simple_dp3", "flowpolicy", pytest.param("mp1", marks=MP1_SHORTFALL)]
+)
 def test_overfits_tiny_dataset(name):
-    policy, data = make_policy(name)
+    policy, data = make_policy(name, **SIZE.get(name, {}))
     before, _ = action_error(policy, data)
     batch = {k: v.repeat(4, *([1] * (v.dim() - 1))) for k, v in data.items()}  # batch 16
     opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
@@ -74,11 +82,10 @@ def test_overfits_tiny_dataset(name):
         f"in {time.perf_counter() - start:.1f} s"
     )
     assert out.shape == (16, SHAPES.n_action_steps, SHAPES.action_dim)
-    assert after * MIN_DROP[name] <= before, (before, after)
-    if MIN_DROP[name] >= 10:  # only a converged fit is held to the data's range
-        lo, hi = data["action"].amin((0, 1)), data["action"].amax((0, 1))
-        margin = 0.05 * (hi - lo)
-        assert ((out >= lo - margin) & (out <= hi + margin)).all()
+    lo, hi = data["action"].amin((0, 1)), data["action"].amax((0, 1))
+    margin = 0.05 * (hi - lo)
+    assert ((out >= lo - margin) & (out <= hi + margin)).all()
+    assert after * MIN_DROP <= before, (before, after)
 
 
 def test_dp3_ddim_timesteps_and_nfe():

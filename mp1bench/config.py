@@ -7,8 +7,10 @@ import dataclasses
 import difflib
 import hashlib
 import json
+import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, TypeVar
 
 from omegaconf import OmegaConf
@@ -20,6 +22,19 @@ T = TypeVar("T")
 
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""
+
+
+def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str, Any]]:
+    """Return (path, data) of the built-in `<folder>/<name>.toml` or of the file `name` if it
+    ends in .toml. Raises UserError naming the known ones, or the TOML error."""
+    path = Path(name) if name.endswith(".toml") else folder / f"{name}.toml"
+    if not path.exists():
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
+        raise UserError(f"unknown {kind} {name!r}; known: {known}")
+    try:
+        return path, tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{kind} {path} is not valid TOML: {exc}") from exc
 
 
 def check_choice(owner: str, name: str, value: Any, choices: Iterable[Any]) -> None:

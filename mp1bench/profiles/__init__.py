@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mp1bench.config import RunSpec, TrainConfig, apply_overrides, make_spec, parse_overrides
+from mp1bench.config import (
+    RunSpec,
+    TrainConfig,
+    apply_overrides,
+    load_named_toml,
+    make_spec,
+    parse_overrides,
+)
 from mp1bench.errors import UserError
 
 HERE = Path(__file__).parent
@@ -42,13 +48,7 @@ def load_profile(name: str) -> Profile:
 
     Raises UserError for an unknown name or an unreadable file.
     """
-    path = Path(name) if name.endswith(".toml") else HERE / f"{name}.toml"
-    if not path.exists():
-        raise UserError(f"unknown profile {name!r}; known: {', '.join(profile_names())}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"profile {path} is not valid TOML: {exc}") from exc
+    path, data = load_named_toml("profile", name, HERE)
     return Profile(
         name=path.stem if path.parent == HERE else str(path.resolve()),
         description=data.get("description", ""),

@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import itertools
 import logging
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mp1bench.config import RunSpec
-from mp1bench.errors import UserError
 
 log = logging.getLogger(__name__)
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
@@ -45,13 +43,9 @@ def experiment_names() -> list[str]:
 
 def load_experiment(name: str) -> dict[str, Any]:
     """Return the parsed experiment file `name` (built-in name or a path to a TOML file)."""
-    path = Path(name) if name.endswith(".toml") else EXPERIMENTS / f"{name}.toml"
-    if not path.exists():
-        raise UserError(f"unknown experiment {name!r}; known: {', '.join(experiment_names())}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"experiment {path} is not valid TOML: {exc}") from exc
+    from mp1bench.config import load_named_toml
+
+    path, data = load_named_toml("experiment", name, EXPERIMENTS)
     data.setdefault("name", path.stem)
     return data
 

@@ -3,7 +3,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test lint demo bench clean
+PROFILE ?= cpu
+EXECUTOR ?= local
+JOBS ?= 1
+
+.PHONY: venv test lint demo bench clean table1 ablations curves
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -20,11 +24,19 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
+# The main job: the `mini` experiment (4 methods x door-open, button-press, seed 0) at the cpu
+# profile, two runs at a time with one thread each, then its report.
 demo: $(STAMP)
-	$(VENV)/bin/mp1bench train mp1 door-open --seed 0 --profile cpu
+	$(VENV)/bin/mp1bench sweep mini --jobs 2
+	$(VENV)/bin/mp1bench report mini
+
+table1 ablations curves: $(STAMP)
+	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS)
+	$(VENV)/bin/mp1bench report $@
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py
+	$(PY) benchmarks/latency.py
 	$(PY) benchmarks/obs_pipeline.py
 
 clean:

@@ -112,7 +112,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"{exp.name} [{exp.profile} profile]: {len(exp.jobs)} runs, {len(exp.jobs) - len(todo)} "
         f"done or running, {len(todo)} to run with the {args.executor} executor"
     )
-    if args.dry_run or not todo:
+    if args.dry_run:
+        _print_cost(exp, todo, args.results)
+        return 0
+    if not todo:
         return 0
     if args.executor in ("slurm", "submitit-local"):
         opts = executors.SlurmOptions(
@@ -186,6 +189,53 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+ENV_STEP_MS = 7.0  # Meta-World step + 512-point observation on 2 CPU cores (obs_pipeline.py)
+
+
+def _cmd_latency(args: argparse.Namespace) -> int:
+    from mp1bench.latency import markdown_table, measure_latency
+    from mp1bench.store import results_root, write_json
+
+    reps = args.reps or (20 if args.size == "paper" else 50)
+    rows = measure_latency(
+        args.methods,
+        size=args.size,
+        device=args.device,
+        batch=args.batch,
+        reps=reps,
+        train=args.train,
+        fast=args.fast,
+    )
+    print(markdown_table(rows))
+    path = results_root(args.results) / "latency" / f"{args.device}_{args.size}.json"
+    write_json(path, rows)
+    print(f"written to {path}")
+    return 0
+
+
+def _print_cost(exp, jobs, results) -> None:
+    """Print the compute estimate of `jobs` from a stored `latency --train` measurement."""
+    import math
+
+    from mp1bench.latency import episode_seconds, estimate_sweep_cost, format_sweep_cost
+    from mp1bench.store import read_json, results_root
+
+    size = "paper" if exp.profile == "paper" else "cpu"
+    found = sorted((results_root(results) / "latency").glob(f"*_{size}.json"))
+    rows = [r for r in (read_json(found[-1]) if found else []) if r.get("train_step_ms")]
+    if not rows:
+        print(f"cost: run `mp1bench latency --size {size} --train` first to estimate compute")
+        return
+    cost = estimate_sweep_cost(
+        jobs,
+        {r["method"]: r["train_step_ms"] for r in rows},
+        {r["method"]: episode_seconds(r["median_ms"], 3, ENV_STEP_MS) for r in rows},
+        lambda j: math.ceil(j.spec.train["n_demos"] * 200 / j.spec.train["batch_size"]),
+        device=rows[0].get("device_name", ""),
+    )
+    print(format_sweep_cost(cost))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every sub-command."""
     parser = _Parser(prog="mp1bench", description=__doc__)
@@ -254,6 +304,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", default=None)
     p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("latency", help="time predict_action (and a training step) per method")
+    p.add_argument("--methods", nargs="+", default=["mp1", "flowpolicy", "dp3", "simple_dp3"])
+    p.add_argument("--size", choices=["cpu", "paper"], default="cpu")
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    p.add_argument("--batch", type=int, default=1)
+    p.add_argument("--reps", type=int, default=0, help="repetitions (default 50 cpu / 20 paper)")
+    p.add_argument("--train", action="store_true", help="also time one training step")
+    p.add_argument("--fast", action="store_true", help="the fast inference path")
+    p.add_argument("--results", default=None)
+    p.set_defaults(func=_cmd_latency)
 
     p = sub.add_parser("demos", help="generate expert demonstrations for a task")
     p.add_argument("task")

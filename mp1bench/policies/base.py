@@ -34,6 +34,7 @@ class UnetPolicy(Policy):
     """Encoder + ConditionalUnet1D + normaliser; subclasses give `loss` and `sample`."""
 
     n_times: ClassVar[int] = 1
+    _fast: _FastPredict | None = None
 
     def __init__(self, config: UnetPolicyConfig, shapes: Shapes) -> None:
         super().__init__(config, shapes)
@@ -76,19 +77,88 @@ class UnetPolicy(Policy):
         action = self.normalizer.normalize("action", batch["action"])
         return self.loss(action, self.encode(batch))
 
-    def predict_action(self, obs: Batch, generator: torch.Generator | None = None) -> torch.Tensor:
+    def predict_action(
+        self,
+        obs: Batch,
+        generator: torch.Generator | None = None,
+        noise: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Return actions (B, n_action_steps, Da) in env units: encode, sample, unnormalise.
+
+        The initial noise is `noise` when given, else drawn from N(0, I) with `generator` (on
+        the generator's device, then moved to the policy's). With `enable_fast_inference`, calls
+        of the enabled batch size reuse a noise buffer and, where enabled, a CUDA graph or a
+        compiled function; the numbers are those of the plain path for the same noise.
+        """
         with torch.inference_mode():
-            cond = self.encode(obs)
-            b = cond.shape[0]
-            noise = torch.randn(
-                (b, self.shapes.horizon, self.shapes.action_dim),
-                generator=generator,
-                device=cond.device,
-                dtype=cond.dtype,
-            )
-            action = self.normalizer.unnormalize("action", self.sample(cond, noise))
-            start = self.shapes.n_obs_steps - 1
-            return action[:, start : start + self.shapes.n_action_steps]
+            fast = self._fast
+            if fast is not None and fast.accepts(obs, noise):
+                return fast(obs, generator, noise)
+            if noise is None:
+                noise = self.draw_noise(obs["agent_pos"].shape[0], generator)
+            return self._predict(obs["point_cloud"], obs["agent_pos"], noise)
+
+    def noise_shape(self, b: int) -> tuple[int, int, int]:
+        """Return the shape (B, H, Da) of the initial noise of a batch of b."""
+        return (b, self.shapes.horizon, self.shapes.action_dim)
+
+    def _param_like(self) -> torch.Tensor:
+        return next(self.parameters())
+
+    def draw_noise(self, b: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Return N(0, I) noise (B, H, Da) on the policy's device, drawn with `generator` on the
+        generator's own device (the same numbers whichever device the policy is on)."""
+        ref = self._param_like()
+        device = generator.device if generator is not None else ref.device
+        shape = self.noise_shape(b)
+        noise = torch.randn(shape, generator=generator, device=device, dtype=ref.dtype)
+        return noise.to(ref.device)
+
+    def _predict(
+        self, point_cloud: torch.Tensor, agent_pos: torch.Tensor, noise: torch.Tensor
+    ) -> torch.Tensor:
+        """The whole of predict_action after the noise draw: a pure function of tensors (what
+        the fast path captures in a CUDA graph or compiles)."""
+        cond = self.encode({"point_cloud": point_cloud, "agent_pos": agent_pos})
+        action = self.normalizer.unnormalize("action", self.sample(cond, noise.to(cond.dtype)))
+        start = self.shapes.n_obs_steps - 1
+        return action[:, start : start + self.shapes.n_action_steps]
+
+    def enable_fast_inference(
+        self,
+        batch: int = 1,
+        device: str | torch.device | None = None,
+        cuda_graph: bool = False,
+        compile: bool = False,
+        obs_example: Batch | None = None,
+    ) -> UnetPolicy:
+        """Turn on the fast inference path for calls of batch size `batch`; return self.
+
+        Always: a preallocated noise buffer refilled in place (same numbers as the plain path
+        for the same generator). `cuda_graph=True` (CUDA only) captures the whole of
+        `_predict` (encoder, sampler loop, unnormalisation) into one CUDA graph with static
+        input and output tensors, replayed per call. `compile=True` wraps `_predict` in
+        `torch.compile` (compiled on the first call). Calls of another batch size or
+        observation shape fall back to the plain path. Enable after the weights are final
+        (loading a state dict in place is fine; moving the module to another device is not:
+        call `disable_fast_inference` first). `obs_example` gives the observation shapes for
+        the graph capture (default: `shapes.num_points` points).
+        """
+        device = torch.device(device) if device is not None else self._param_like().device
+        if cuda_graph and device.type != "cuda":
+            raise ValueError("cuda_graph=True needs a CUDA device")
+        self._fast = None
+        self._fast = _FastPredict(self, batch, device, cuda_graph, compile, obs_example)
+        return self
+
+    def disable_fast_inference(self) -> None:
+        """Return to the plain inference path (frees the buffers and any captured graph)."""
+        self._fast = None
+
+    @property
+    def fast_inference(self) -> bool:
+        """Return True while the fast inference path is enabled."""
+        return self._fast is not None
 
     @abstractmethod
     def loss(self, action: torch.Tensor, cond: torch.Tensor) -> tuple[torch.Tensor, dict]:
@@ -97,3 +167,86 @@ class UnetPolicy(Policy):
     @abstractmethod
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """Return normalised action sequences (B, H, Da) drawn from `noise` under `cond`."""
+
+
+class _FastPredict:
+    """The fast inference path of one UnetPolicy at one batch size (see enable_fast_inference).
+
+    Holds no reference cycle through nn.Module registration: it is a plain attribute."""
+
+    def __init__(
+        self,
+        policy: UnetPolicy,
+        batch: int,
+        device: torch.device,
+        cuda_graph: bool,
+        compile: bool,
+        obs_example: Batch | None,
+    ) -> None:
+        self.policy = policy
+        self.batch = batch
+        self.device = device
+        dtype = policy._param_like().dtype
+        self.noise = torch.empty(policy.noise_shape(batch), device=device, dtype=dtype)
+        self.fn = torch.compile(policy._predict, dynamic=False) if compile else policy._predict
+        self.graph: torch.cuda.CUDAGraph | None = None
+        self.obs_shapes: dict[str, tuple[int, ...]] | None = None
+        if cuda_graph:
+            self._capture(obs_example, dtype)
+
+    def _capture(self, obs_example: Batch | None, dtype: torch.dtype) -> None:
+        s = self.policy.shapes
+        b, to = self.batch, s.n_obs_steps
+        if obs_example is None:
+            obs_example = {
+                "point_cloud": torch.zeros(b, to, s.num_points, 3),
+                "agent_pos": torch.zeros(b, to, s.agent_pos_dim),
+            }
+        self.static = {
+            k: obs_example[k][:, :to].to(self.device, dtype).clone()
+            for k in ("point_cloud", "agent_pos")
+        }
+        self.obs_shapes = {k: tuple(v.shape) for k, v in self.static.items()}
+        self.noise.normal_()
+        args = (self.static["point_cloud"], self.static["agent_pos"], self.noise)
+        with torch.inference_mode():
+            side = torch.cuda.Stream(self.device)
+            side.wait_stream(torch.cuda.current_stream(self.device))
+            with torch.cuda.stream(side):  # warm-up (lazy init, cuDNN plans) off the capture
+                for _ in range(3):
+                    self.fn(*args)
+            torch.cuda.current_stream(self.device).wait_stream(side)
+            graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(graph):
+                self.out = self.fn(*args)
+            torch.cuda.synchronize(self.device)
+        self.graph = graph
+
+    def accepts(self, obs: Batch, noise: torch.Tensor | None) -> bool:
+        """Return True if this call can take the fast path (batch and shapes as enabled)."""
+        pc = obs["point_cloud"]
+        if pc.shape[0] != self.batch or (noise is not None and noise.shape != self.noise.shape):
+            return False
+        if self.obs_shapes is not None:
+            n_obs = self.policy.shapes.n_obs_steps
+            return all(
+                tuple(obs[k][:, :n_obs].shape) == shape for k, shape in self.obs_shapes.items()
+            )
+        return True
+
+    def __call__(
+        self, obs: Batch, generator: torch.Generator | None, noise: torch.Tensor | None
+    ) -> torch.Tensor:
+        if noise is not None:
+            self.noise.copy_(noise)
+        elif generator is None or generator.device == self.noise.device:
+            self.noise.normal_(generator=generator)
+        else:  # same numbers as the plain path: drawn on the generator's device, then moved
+            self.noise.copy_(self.policy.draw_noise(self.batch, generator))
+        if self.graph is None:
+            return self.fn(obs["point_cloud"], obs["agent_pos"], self.noise)
+        n_obs = self.policy.shapes.n_obs_steps
+        self.static["point_cloud"].copy_(obs["point_cloud"][:, :n_obs])
+        self.static["agent_pos"].copy_(obs["agent_pos"][:, :n_obs])
+        self.graph.replay()
+        return self.out.clone()  # the static output is overwritten by the next replay

@@ -1,0 +1,412 @@
+"""Inference latency of the policies, measured so that it can be trusted, and what a sweep costs.
+
+`measure_latency` times `predict_action` (encoder, sampler loop, unnormalisation: everything a
+controller waits for) of several methods side by side: warm-up calls, device synchronisation
+around every timed call, many repetitions, the methods alternated (in a rotating order) within
+each repetition so that drift in the machine's load hits all of them alike. It reports median
+and interquartile range, the U-Net's forward alone, NFE and parameter counts, and optionally
+one training step. `estimate_sweep_cost` turns such measurements into the compute a sweep
+needs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from mp1bench.evaluate import time_calls
+from mp1bench.nn.normalizer import MinMaxNormalizer
+from mp1bench.policy import Batch, Shapes
+
+#: Batch of one timed training step per size (the profiles' batch sizes).
+TRAIN_BATCH = {"paper": 128, "cpu": 32, "smoke": 32}
+
+#: Columns of every row `measure_latency` returns, in table order.
+COLUMNS = (
+    "method",  # registry name
+    "size",  # profile whose policy sizes were used ("cpu", "paper", ...)
+    "device",  # "cpu" or "cuda"
+    "device_name",  # the CPU model or GPU name the numbers were measured on
+    "threads",  # torch intra-op threads
+    "batch",  # observations per predict_action call
+    "fast",  # the fast inference path was enabled
+    "nfe",  # policy.nfe: network evaluations per call
+    "params_m",  # parameters of the whole policy, millions
+    "unet_params_m",  # parameters of the U-Net alone, millions
+    "median_ms",  # predict_action wall time, median over reps
+    "iqr_ms",  # its interquartile range (q3 - q1)
+    "q1_ms",
+    "q3_ms",
+    "unet_ms",  # one U-Net forward at batch 1, median
+    "unet_iqr_ms",
+    "reps",  # timed predict_action calls per method
+    "train_step_ms",  # compute_loss + backward, median (None without train=True)
+    "train_batch",  # batch of the timed training step (None without train=True)
+)
+
+#: Meta-World's episode length in environment steps.
+EPISODE_STEPS = 200
+
+
+def device_name(device: torch.device | str) -> str:
+    """Return a human-readable name of the device (GPU name, or the CPU model)."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.get_device_name(device)
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "cpu"
+
+
+def policy_config(
+    method: str, size: str, overrides: Mapping[str, Mapping[str, Any]] | None = None
+) -> Any:
+    """Return the policy config of `method` at profile `size`'s sizes ([policy.all] then
+    [policy.<method>]), then `overrides` in the same form ({"all": {...}, method: {...}})."""
+    from mp1bench.config import apply_overrides
+    from mp1bench.profiles import load_profile
+    from mp1bench.registry import get_policy_class
+
+    cls = get_policy_class(method)
+    prof = load_profile(size)
+    fields = {f.name for f in dataclasses.fields(cls.config_class)}
+    cfg = cls.config_class()
+    overrides = overrides or {}
+    for where, section, shared in (
+        (f"profile {prof.name} [policy.all]", prof.policy.get("all", {}), True),
+        (f"profile {prof.name} [policy.{method}]", prof.policy.get(method, {}), False),
+        ("policy_overrides['all']", overrides.get("all", {}), True),
+        (f"policy_overrides[{method!r}]", overrides.get(method, {}), False),
+    ):  # a shared section sets only the keys the method has
+        items = {k: v for k, v in section.items() if not shared or k in fields}
+        cfg = apply_overrides(cfg, items, what=where)
+    return cfg
+
+
+def build_policy(
+    method: str,
+    shapes: Shapes,
+    size: str = "cpu",
+    device: torch.device | str = "cpu",
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    seed: int = 0,
+) -> Any:
+    """Return `method`'s policy at `size`, on `device`, in eval mode, with a normaliser fit on
+    random data of `shapes` (untrained weights: latency does not depend on them)."""
+    from mp1bench.registry import get_policy_class
+
+    torch.manual_seed(seed)
+    cls = get_policy_class(method)
+    policy = cls(policy_config(method, size, overrides), shapes)
+    g = torch.Generator().manual_seed(seed)
+    policy.set_normalizer(
+        MinMaxNormalizer.fit(
+            {
+                "point_cloud": torch.randn(64, shapes.num_points, 3, generator=g),
+                "agent_pos": torch.randn(64, shapes.agent_pos_dim, generator=g),
+                "action": torch.rand(64, shapes.action_dim, generator=g) * 2 - 1,
+            }
+        )
+    )
+    return policy.to(device).eval()
+
+
+def random_batch(
+    shapes: Shapes, b: int, device: torch.device | str, actions: bool = False, seed: int = 0
+) -> Batch:
+    """Return a random observation window (and action sequences when `actions`) of batch b."""
+    g = torch.Generator().manual_seed(seed)
+    to = shapes.n_obs_steps
+    batch = {
+        "point_cloud": torch.randn(b, to, shapes.num_points, 3, generator=g),
+        "agent_pos": torch.randn(b, to, shapes.agent_pos_dim, generator=g),
+    }
+    if actions:
+        batch["action"] = torch.rand(b, shapes.horizon, shapes.action_dim, generator=g) * 2 - 1
+    return {k: v.to(device) for k, v in batch.items()}
+
+
+def count_net_calls(policy: Any, obs: Batch) -> int:
+    """Return how many times one `policy.predict_action(obs)` calls `policy.unet` (a forward
+    hook counts them: the measured NFE)."""
+    calls = 0
+
+    def hook(*_: Any) -> None:
+        nonlocal calls
+        calls += 1
+
+    handle = policy.unet.register_forward_hook(hook)
+    try:
+        policy.predict_action(obs)
+    finally:
+        handle.remove()
+    return calls
+
+
+def _n_params(module: torch.nn.Module) -> float:
+    return sum(p.numel() for p in module.parameters()) / 1e6
+
+
+def _unet_call(policy: Any, device: torch.device) -> Callable[[], Any]:
+    """Return a call of the U-Net alone at batch 1 (random sample, times and condition)."""
+    s = policy.shapes
+    sample = torch.randn(1, s.horizon, s.action_dim, device=device)
+    n_times = getattr(policy, "n_times", 1)
+    times = torch.rand(1, n_times, device=device) if n_times > 1 else torch.rand(1, device=device)
+    cond = torch.randn(1, policy.encoder.out_dim, device=device)
+
+    def call() -> Any:
+        with torch.inference_mode():
+            return policy.net(sample, times, cond)
+
+    return call
+
+
+def _train_call(policy: Any, batch: Batch) -> Callable[[], None]:
+    def step() -> None:
+        policy.zero_grad(set_to_none=True)
+        loss, _ = policy.compute_loss(batch)
+        loss.backward()
+
+    return step
+
+
+def _alternate(
+    fns: Mapping[str, Callable[[], Any]], device: torch.device, warmup: int, reps: int
+) -> dict[str, np.ndarray]:
+    """Return reps times (ms) of each fn, timed one call at a time in a rotating order."""
+    for fn in fns.values():
+        time_calls(fn, device, warmup=warmup, reps=0)
+    keys = list(fns)
+    times: dict[str, list[float]] = {k: [] for k in keys}
+    for i in range(reps):
+        for j in range(len(keys)):
+            k = keys[(i + j) % len(keys)]
+            times[k].extend(time_calls(fns[k], device, warmup=0, reps=1))
+    return {k: np.asarray(v) for k, v in times.items()}
+
+
+def measure_latency(
+    methods: Iterable[str],
+    size: str = "cpu",
+    device: str | torch.device = "cpu",
+    batch: int = 1,
+    warmup: int = 5,
+    reps: int = 50,
+    fast: bool = False,
+    train: bool = False,
+    num_points: int = 512,
+    agent_pos_dim: int = 9,
+    action_dim: int = 4,
+    policy_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    cuda_graph: bool | None = None,
+    compile: bool = False,
+    train_batch: int | None = None,
+    train_reps: int | None = None,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Return one row per method (keys: COLUMNS) of latency measured side by side.
+
+    Each method's policy is built at profile `size`'s policy sizes (then `policy_overrides`,
+    {"all": {...}, method: {...}}), with a normaliser fit on random data. `predict_action` at
+    `batch` observations and the U-Net alone at batch 1 are timed after `warmup` calls, `reps`
+    times each, alternating the methods within every repetition. `fast=True` enables each
+    policy's fast inference path (noise buffer; `cuda_graph`, default True on CUDA; `compile`:
+    torch.compile). `train=True` also times one training step (compute_loss + backward,
+    including MP1's JVP) at `train_batch` (default TRAIN_BATCH[size], else 32), `train_reps`
+    times (default max(3, reps // 10)).
+    """
+    methods = list(methods)
+    device = torch.device(device)
+    shapes = Shapes(num_points=num_points, agent_pos_dim=agent_pos_dim, action_dim=action_dim)
+    policies = {m: build_policy(m, shapes, size, device, policy_overrides, seed) for m in methods}
+    obs = random_batch(shapes, batch, device, seed=seed)
+    if fast:
+        graph = device.type == "cuda" if cuda_graph is None else cuda_graph
+        for p in policies.values():
+            p.enable_fast_inference(batch, device, cuda_graph=graph, compile=compile,
+                                    obs_example=obs)
+    fns: dict[str, Callable[[], Any]] = {}
+    for m, p in policies.items():
+        fns[f"{m}/predict"] = lambda p=p: p.predict_action(obs)
+        fns[f"{m}/unet"] = _unet_call(p, device)
+    times = _alternate(fns, device, warmup, reps)
+
+    train_times: dict[str, np.ndarray] = {}
+    tb = train_batch or TRAIN_BATCH.get(size, 32)
+    if train:
+        data = random_batch(shapes, tb, device, actions=True, seed=seed)
+        for p in policies.values():
+            p.train()
+        steps = {m: _train_call(p, data) for m, p in policies.items()}
+        train_times = _alternate(steps, device, 1, train_reps or max(3, reps // 10))
+        for p in policies.values():
+            p.zero_grad(set_to_none=True)
+            p.eval()
+
+    rows = []
+    name = device_name(device)
+    for m, p in policies.items():
+        t, u = times[f"{m}/predict"], times[f"{m}/unet"]
+        q1, med, q3 = np.percentile(t, [25, 50, 75])
+        uq1, umed, uq3 = np.percentile(u, [25, 50, 75])
+        rows.append(
+            {
+                "method": m,
+                "size": size,
+                "device": device.type,
+                "device_name": name,
+                "threads": torch.get_num_threads(),
+                "batch": batch,
+                "fast": bool(fast),
+                "nfe": int(p.nfe),
+                "params_m": _n_params(p),
+                "unet_params_m": _n_params(p.unet),
+                "median_ms": float(med),
+                "iqr_ms": float(q3 - q1),
+                "q1_ms": float(q1),
+                "q3_ms": float(q3),
+                "unet_ms": float(umed),
+                "unet_iqr_ms": float(uq3 - uq1),
+                "reps": int(len(t)),
+                "train_step_ms": float(np.median(train_times[m])) if train else None,
+                "train_batch": tb if train else None,
+            }
+        )
+        if fast:
+            p.disable_fast_inference()
+    return rows
+
+
+def ratios(rows: list[dict[str, Any]], ref: str = "mp1") -> dict[str, float]:
+    """Return {method: median_ms / median_ms of `ref`} for the rows of one measurement."""
+    by = {r["method"]: r["median_ms"] for r in rows}
+    if ref not in by:
+        return {}
+    return {m: v / by[ref] for m, v in by.items()}
+
+
+def markdown_table(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
+    """Return a Markdown table of latency rows, with each method's latency relative to `ref`."""
+    rel = ratios(rows, ref)
+    train = any(r.get("train_step_ms") is not None for r in rows)
+    head = ["method", "size", "NFE", "params (M)", "U-Net (M)", "median ms", "IQR ms",
+            "U-Net fwd ms", f"x {ref}"]
+    if train:
+        head.append("train step ms")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [
+            r["method"], r["size"], str(r["nfe"]), f"{r['params_m']:.1f}",
+            f"{r['unet_params_m']:.1f}", f"{r['median_ms']:.2f}", f"{r['iqr_ms']:.2f}",
+            f"{r['unet_ms']:.2f}", f"{rel[r['method']]:.2f}" if rel else "-",
+        ]
+        if train:
+            ts = r.get("train_step_ms")
+            cells.append(f"{ts:.0f} (b{r['train_batch']})" if ts is not None else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    if rows:
+        r = rows[0]
+        lines.append("")
+        lines.append(
+            f"Device: {r['device']} ({r['device_name']}), {r['threads']} threads, batch "
+            f"{r['batch']}, fast path {'on' if r['fast'] else 'off'}, {r['reps']} reps "
+            "(methods alternated)."
+        )
+    return "\n".join(lines)
+
+
+def episode_seconds(latency_ms: float, n_action_steps: int, env_step_ms: float,
+                    episode_steps: int = EPISODE_STEPS) -> float:
+    """Return the seconds of one evaluation episode: one predict_action per executed action
+    chunk plus `episode_steps` environment steps (Meta-World: 200)."""
+    calls = math.ceil(episode_steps / n_action_steps)
+    return (calls * latency_ms + episode_steps * env_step_ms) / 1e3
+
+
+def estimate_sweep_cost(
+    jobs: Iterable[Any],
+    step_ms_by_method: Mapping[str, float],
+    episode_s_by_method: Mapping[str, float],
+    steps_per_epoch: int | Callable[[Any], int],
+    device: str = "",
+) -> dict[str, Any]:
+    """Return the compute a sweep needs, per method and in total.
+
+    Per job: training = epochs x steps_per_epoch x the method's measured step time (ms), and
+    evaluation = the evaluated epochs (0, eval_every, ..., and the last: `train.eval_epochs`)
+    x eval_episodes x the method's measured episode time (s). `steps_per_epoch` is a number, or
+    a function of the job (e.g. ceil(n_demos x episode samples / batch_size)). `device` names
+    where the step and episode times were measured (the estimate holds for that device only).
+    Methods without a measurement are listed under "unmeasured" and left out of the totals.
+
+    Returns {"device", "runs", "per_method": {method: {"runs", "train_steps", "train_h",
+    "eval_episodes", "eval_h", "total_h"}}, "total": {the same keys}, "unmeasured": [...]}.
+    """
+    per: dict[str, dict[str, float]] = {}
+    unmeasured: set[str] = set()
+    n_runs = 0
+    for job in jobs:
+        n_runs += 1
+        method, train = job.spec.method, dict(job.spec.train)
+        if method not in step_ms_by_method or method not in episode_s_by_method:
+            unmeasured.add(method)
+            continue
+        epochs = int(train["epochs"])
+        every = max(1, int(train.get("eval_every", epochs) or epochs))
+        n_evals = len(set(range(0, epochs + 1, every)) | {epochs})
+        spe = steps_per_epoch(job) if callable(steps_per_epoch) else int(steps_per_epoch)
+        steps = epochs * spe
+        episodes = n_evals * int(train.get("eval_episodes", 0))
+        row = per.setdefault(
+            method,
+            {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0},
+        )
+        row["runs"] += 1
+        row["train_steps"] += steps
+        row["train_h"] += steps * step_ms_by_method[method] / 3.6e6
+        row["eval_episodes"] += episodes
+        row["eval_h"] += episodes * episode_s_by_method[method] / 3600
+    total = {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0}
+    for row in per.values():
+        row["total_h"] = row["train_h"] + row["eval_h"]
+        for k in total:
+            total[k] += row[k]
+    total["total_h"] = total["train_h"] + total["eval_h"]
+    return {
+        "device": device,
+        "runs": n_runs,
+        "per_method": per,
+        "total": total,
+        "unmeasured": sorted(unmeasured),
+    }
+
+
+def format_sweep_cost(cost: Mapping[str, Any]) -> str:
+    """Return the lines `mp1bench sweep EXP --dry-run` prints for an estimate_sweep_cost()."""
+
+    def line(name: str, r: Mapping[str, Any]) -> str:
+        return (
+            f"  {name:12s} {r['runs']:4d} runs {r['train_steps']:>11,d} steps"
+            f" {r['train_h']:8.1f} h {r['eval_episodes']:>8,d} episodes {r['eval_h']:7.1f} h"
+            f"  total {r['total_h']:8.1f} h"
+        )
+
+    where = cost["device"] or "an unnamed device"
+    lines = [f"{cost['runs']} runs; compute estimated from times measured on {where}:"]
+    lines += [line(m, r) for m, r in sorted(cost["per_method"].items())]
+    lines.append(line("total", cost["total"]))
+    if cost["unmeasured"]:
+        lines.append(f"  not estimated (no measurement): {', '.join(cost['unmeasured'])}")
+    return "\n".join(lines)

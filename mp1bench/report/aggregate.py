@@ -126,6 +126,9 @@ def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataF
         mat = score_matrix(cells)
         mat = mat[~np.all(np.isnan(mat), axis=1)]
         point, lo, hi = stats.stratified_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
+        seeds = int(np.max(np.sum(~np.isnan(mat), axis=1))) if mat.size else 0
+        if seeds < 2:  # resampling one seed per task gives a point, not an interval
+            lo = hi = float("nan")
         out.append(
             {
                 "method": method,
@@ -134,6 +137,7 @@ def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataF
                 "hi": 100 * hi,
                 "tasks": mat.shape[0],
                 "runs": int(np.sum(~np.isnan(mat))),
+                "seeds": seeds,
             }
         )
     return pd.DataFrame(out)

@@ -195,7 +195,9 @@ def _tables(df: pd.DataFrame, tasks: pd.DataFrame) -> dict[str, tuple[pd.DataFra
         "IQM and probability of improvement",
         "IQM of top-5 scores over tasks x seeds with a stratified bootstrap 95% CI "
         "(2000 resamplings of seeds within tasks, RNG seed 0); P(MP1 > X) averaged "
-        "over the tasks both have",
+        "over the tasks both have. With one seed per task there is nothing to resample and no "
+        "interval is given: read the per-task Wilson intervals, which show how wide 10-20 "
+        "episodes leave each number",
     )
     return out
 
@@ -217,13 +219,19 @@ def _iqm_table(main_cells: pd.DataFrame) -> pd.DataFrame:
             if r["method"] != "mp1" and "mp1" in set(iqm.method)
             else None
         )
+        one = r["seeds"] < 2
+        ci = "no interval: 1 seed per task" if one else f"{r['lo']:.1f}, {r['hi']:.1f}"
+        if poi and one:
+            p_txt = f"{poi[0]:.2f} [no interval: 1 seed per task]"
+        else:
+            p_txt = f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]" if poi else "—"
         rows.append(
             {
                 "Method": _label(r["method"]),
                 "Tasks": r["tasks"],
                 "Runs": r["runs"],
-                "IQM %": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]",
-                "P(MP1 > method)": (f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]" if poi else "—"),
+                "IQM %": f"{r['iqm']:.1f} [{ci}]",
+                "P(MP1 > method)": p_txt,
             }
         )
     return pd.DataFrame(rows, columns=["Method", "Tasks", "Runs", "IQM %", "P(MP1 > method)"])

@@ -1,0 +1,194 @@
+"""Expert demonstrations: roll out a suite's expert, keep successful episodes, store them.
+
+Seed scheme. A demo set with base seed `seed` tries env seeds
+`demo_seed(seed, a) = 2 * (seed * ATTEMPTS_PER_SEED + a)` for attempts a = 0, 1, 2, ... (at
+most 3n + 10 attempts); evaluation episode e of a run with seed s uses
+`eval_seed(s, e) = 2 * (s * ATTEMPTS_PER_SEED + e) + 1`. Demo seeds are even and evaluation
+seeds odd, so they never collide, whatever the two base seeds are; different base seeds give
+disjoint demo ranges. The seeds of kept episodes are stored in the store's attributes.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from mp1bench.data.store import read_store, write_store
+from mp1bench.errors import UserError
+
+log = logging.getLogger(__name__)
+
+GENERATOR_VERSION = 1  # bump when demo generation changes what it writes
+ATTEMPTS_PER_SEED = 100_000
+MIN_SUCCESS_STEPS = 5  # an episode is kept if info["success"] holds on at least this many steps
+
+
+def demo_seed(seed: int, attempt: int) -> int:
+    """Return the env seed of demo attempt `attempt` of base seed `seed` (always even)."""
+    if not 0 <= attempt < ATTEMPTS_PER_SEED or seed < 0:
+        raise UserError(f"demo seed needs seed >= 0 and 0 <= attempt < {ATTEMPTS_PER_SEED}")
+    return 2 * (seed * ATTEMPTS_PER_SEED + attempt)
+
+
+def eval_seed(seed: int, episode: int) -> int:
+    """Return the env seed of evaluation episode `episode` of run seed `seed` (always odd, so
+    never a demo seed)."""
+    if not 0 <= episode < ATTEMPTS_PER_SEED or seed < 0:
+        raise UserError(f"eval seed needs seed >= 0 and 0 <= episode < {ATTEMPTS_PER_SEED}")
+    return 2 * (seed * ATTEMPTS_PER_SEED + episode) + 1
+
+
+def data_root(root: str | Path | None = None) -> Path:
+    """Return the demo root: `root`, else $MP1BENCH_DATA, else ./data."""
+    return Path(root if root is not None else os.environ.get("MP1BENCH_DATA", "data"))
+
+
+def demo_path(
+    suite: str, task: str, n: int, points: int, seed: int, root: str | Path | None = None
+) -> Path:
+    """Return <root>/<suite>/<task>/n{n}_p{points}_s{seed}.zarr."""
+    return data_root(root) / suite / task / f"n{n}_p{points}_s{seed}.zarr"
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for pkg in ("metaworld", "mujoco", "gymnasium", "gymnasium-robotics", "mp1bench"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def record_episode(
+    env: Any, expert: Any, env_seed: int, length: int
+) -> tuple[dict[str, np.ndarray], int]:
+    """Roll out `expert` for up to `length` steps from `env.reset(seed=env_seed)`.
+
+    Returns ({"point_cloud", "agent_pos", "action"} stacked over the steps, number of steps
+    on which info["success"] was true).
+    """
+    obs, _ = env.reset(seed=env_seed)
+    frames: dict[str, list[np.ndarray]] = {"point_cloud": [], "agent_pos": [], "action": []}
+    successes = 0
+    for _ in range(length):
+        action = np.asarray(expert(env, obs), dtype=np.float32)
+        frames["point_cloud"].append(obs["point_cloud"])
+        frames["agent_pos"].append(obs["agent_pos"])
+        frames["action"].append(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        successes += bool(info.get("success", False))
+        if terminated or truncated:
+            break
+    return {k: np.stack(v).astype(np.float32) for k, v in frames.items()}, successes
+
+
+def generate_demos(
+    task: str,
+    n: int,
+    points: int,
+    seed: int,
+    root: str | Path | None = None,
+    progress: bool = True,
+) -> Path:
+    """Return the path of a store of `n` successful expert episodes of `task`, generating it
+    if absent (an existing complete store is reused as is).
+
+    Writes <root>/<suite>/<task>/n{n}_p{points}_s{seed}.zarr (see `demo_path`); `points`
+    should be the point count evaluation uses. Raises UserError for an unknown task, a
+    corrupt existing store (left untouched), or when fewer than n of 3n + 10 attempts succeed.
+    """
+    from mp1bench.registry import find_task
+
+    if n < 1 or points < 1:
+        raise UserError(f"need n >= 1 and points >= 1, got n={n}, points={points}")
+    suite, info = find_task(task)
+    path = demo_path(suite.name, task, n, points, seed, root)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with _exclusive(path.with_name(path.name + ".lock")):  # one writer; others wait, then reuse
+        return _generate_locked(suite, info, task, path, n, points, seed, progress)
+
+
+@contextmanager
+def _exclusive(lock_path: Path) -> Iterator[None]:
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _generate_locked(
+    suite: Any, info: Any, task: str, path: Path, n: int, points: int, seed: int, progress: bool
+) -> Path:
+    if path.exists():
+        try:
+            store = read_store(path)
+        except UserError as exc:
+            raise UserError(f"{exc}; delete it to regenerate the demos") from exc
+        if store.n_episodes != n:
+            raise UserError(f"demo store {path} holds {store.n_episodes} episodes, expected {n}")
+        log.info("reusing demos %s", path)
+        return path
+
+    max_attempts = 3 * n + 10
+    env = suite.make_env(task, demo_seed(seed, 0), points)
+    expert = suite.expert(task)
+    episodes: list[dict[str, np.ndarray]] = []
+    kept_seeds: list[int] = []
+    success_steps: list[int] = []
+    tried: list[int] = []
+    bar = tqdm(total=n, desc=f"demos {task}", unit="ep", disable=not progress)
+    try:
+        for attempt in range(max_attempts):
+            if len(episodes) == n:
+                break
+            env_seed = demo_seed(seed, attempt)
+            tried.append(env_seed)
+            episode, successes = record_episode(env, expert, env_seed, info.episode_length)
+            if successes >= MIN_SUCCESS_STEPS:
+                episodes.append(episode)
+                kept_seeds.append(env_seed)
+                success_steps.append(successes)
+                bar.update(1)
+            else:
+                log.info("%s: seed %d rejected (%d success steps)", task, env_seed, successes)
+    finally:
+        bar.close()
+        env.close()
+    if len(episodes) < n:
+        raise UserError(
+            f"the {task!r} expert succeeded in only {len(episodes)} of {max_attempts} episodes "
+            f"(needed {n}); try a smaller n or another seed"
+        )
+    attrs = {
+        "generator": "mp1bench.data.demos",
+        "generator_version": GENERATOR_VERSION,
+        "env_versions": _versions(),
+        "suite": suite.name,
+        "task": task,
+        "base_seed": seed,
+        "seeds": kept_seeds,
+        "attempted_seeds": tried,
+        "success": [True] * n,
+        "success_steps": success_steps,
+        "min_success_steps": MIN_SUCCESS_STEPS,
+        "points": points,
+        "episode_length": info.episode_length,
+        "camera": info.camera,
+        "camera_pos": info.extra.get("camera_pos"),
+        "crop_min": list(info.crop_min),
+        "crop_max": list(info.crop_max),
+        "seed_scheme": "demo seeds 2*(seed*100000+attempt) (even); eval seeds odd",
+    }
+    return write_store(path, episodes, attrs)

@@ -1,0 +1,109 @@
+"""DP3-style windowed sampling of stored episodes, with edge padding, plus train/val splits."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from mp1bench.data.store import EpisodeStore
+from mp1bench.errors import UserError
+
+
+def window_indices(
+    episode_ends: np.ndarray,
+    horizon: int,
+    pad_before: int,
+    pad_after: int,
+    episodes: Sequence[int] | None = None,
+) -> np.ndarray:
+    """Return (num_windows, horizon) int64 time indices of every window, as DP3's sampler.
+
+    An episode of length L yields windows starting at -pad_before .. L - horizon + pad_after;
+    indices outside the episode are clamped to its first/last step (padding by repetition).
+    """
+    rows: list[np.ndarray] = []
+    chosen = range(len(episode_ends)) if episodes is None else episodes
+    offsets = np.arange(horizon, dtype=np.int64)
+    for i in chosen:
+        start = int(episode_ends[i - 1]) if i > 0 else 0
+        length = int(episode_ends[i]) - start
+        for first in range(-pad_before, length - horizon + pad_after + 1):
+            rows.append(start + np.clip(first + offsets, 0, length - 1))
+    if not rows:
+        return np.zeros((0, horizon), dtype=np.int64)
+    return np.stack(rows)
+
+
+class WindowDataset(Dataset):
+    """Windows of `horizon` steps over the chosen episodes of an EpisodeStore.
+
+    Item: {"point_cloud": (To, N, 3), "agent_pos": (To, Ds), "action": (H, Da)} float32
+    tensors, To = n_obs_steps (the window's first To frames), H = horizon. Windows are
+    padded at episode edges by repeating the first/last frame, with pad_before =
+    n_obs_steps - 1 and pad_after = n_action_steps - 1 as in DP3.
+    """
+
+    def __init__(
+        self,
+        store: EpisodeStore,
+        horizon: int,
+        n_obs_steps: int,
+        n_action_steps: int,
+        episodes: Sequence[int] | None = None,
+    ) -> None:
+        """Index the windows (raises UserError for inconsistent sizes or unknown episodes)."""
+        if not 1 <= n_obs_steps <= horizon or n_action_steps < 1:
+            raise UserError(
+                f"need 1 <= n_obs_steps <= horizon and n_action_steps >= 1, got "
+                f"n_obs_steps={n_obs_steps}, horizon={horizon}, n_action_steps={n_action_steps}"
+            )
+        if episodes is not None and any(not 0 <= e < store.n_episodes for e in episodes):
+            raise UserError(f"episode index out of range 0..{store.n_episodes - 1}: {episodes}")
+        self.store = store
+        self.horizon = horizon
+        self.n_obs_steps = n_obs_steps
+        self.indices = window_indices(
+            store.episode_ends, horizon, n_obs_steps - 1, n_action_steps - 1, episodes
+        )
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        idx = self.indices[i]
+        obs_idx = idx[: self.n_obs_steps]
+        arrays = self.store.arrays
+        return {
+            "point_cloud": torch.from_numpy(np.ascontiguousarray(arrays["point_cloud"][obs_idx])),
+            "agent_pos": torch.from_numpy(np.ascontiguousarray(arrays["agent_pos"][obs_idx])),
+            "action": torch.from_numpy(np.ascontiguousarray(arrays["action"][idx])),
+        }
+
+
+def split_episodes(
+    n_episodes: int, val_ratio: float, seed: int = 42
+) -> tuple[list[int], list[int]]:
+    """Return (train, val) episode indices; as DP3, at least one episode is held out when
+    val_ratio > 0 and at least one is kept for training."""
+    if n_episodes < 1:
+        raise UserError("cannot split an empty store")
+    n_val = 0
+    if val_ratio > 0 and n_episodes > 1:
+        n_val = min(max(1, round(n_episodes * val_ratio)), n_episodes - 1)
+    val = sorted(np.random.default_rng(seed).choice(n_episodes, size=n_val, replace=False).tolist())
+    train = [i for i in range(n_episodes) if i not in set(val)]
+    return train, val
+
+
+def fit_arrays(store: EpisodeStore) -> dict[str, np.ndarray]:
+    """Return the arrays a per-dimension normaliser fits on: {"point_cloud": (T*N, 3),
+    "agent_pos": (T, Ds), "action": (T, Da)} over every episode of the store."""
+    pc = store.arrays["point_cloud"]
+    return {
+        "point_cloud": pc.reshape(-1, pc.shape[-1]),
+        "agent_pos": store.arrays["agent_pos"],
+        "action": store.arrays["action"],
+    }

@@ -235,8 +235,9 @@ def measure_latency(
     if fast:
         graph = device.type == "cuda" if cuda_graph is None else cuda_graph
         for p in policies.values():
-            p.enable_fast_inference(batch, device, cuda_graph=graph, compile=compile,
-                                    obs_example=obs)
+            p.enable_fast_inference(
+                batch, device, cuda_graph=graph, compile=compile, obs_example=obs
+            )
     fns: dict[str, Callable[[], Any]] = {}
     for m, p in policies.items():
         fns[f"{m}/predict"] = lambda p=p: p.predict_action(obs)
@@ -301,16 +302,31 @@ def markdown_table(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
     """Return a Markdown table of latency rows, with each method's latency relative to `ref`."""
     rel = ratios(rows, ref)
     train = any(r.get("train_step_ms") is not None for r in rows)
-    head = ["method", "size", "NFE", "params (M)", "U-Net (M)", "median ms", "IQR ms",
-            "U-Net fwd ms", f"x {ref}"]
+    head = [
+        "method",
+        "size",
+        "NFE",
+        "params (M)",
+        "U-Net (M)",
+        "median ms",
+        "IQR ms",
+        "U-Net fwd ms",
+        f"x {ref}",
+    ]
     if train:
         head.append("train step ms")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [
-            r["method"], r["size"], str(r["nfe"]), f"{r['params_m']:.1f}",
-            f"{r['unet_params_m']:.1f}", f"{r['median_ms']:.2f}", f"{r['iqr_ms']:.2f}",
-            f"{r['unet_ms']:.2f}", f"{rel[r['method']]:.2f}" if rel else "-",
+            r["method"],
+            r["size"],
+            str(r["nfe"]),
+            f"{r['params_m']:.1f}",
+            f"{r['unet_params_m']:.1f}",
+            f"{r['median_ms']:.2f}",
+            f"{r['iqr_ms']:.2f}",
+            f"{r['unet_ms']:.2f}",
+            f"{rel[r['method']]:.2f}" if rel else "-",
         ]
         if train:
             ts = r.get("train_step_ms")
@@ -327,8 +343,9 @@ def markdown_table(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
     return "\n".join(lines)
 
 
-def episode_seconds(latency_ms: float, n_action_steps: int, env_step_ms: float,
-                    episode_steps: int = EPISODE_STEPS) -> float:
+def episode_seconds(
+    latency_ms: float, n_action_steps: int, env_step_ms: float, episode_steps: int = EPISODE_STEPS
+) -> float:
     """Return the seconds of one evaluation episode: one predict_action per executed action
     chunk plus `episode_steps` environment steps (Meta-World: 200)."""
     calls = math.ceil(episode_steps / n_action_steps)

@@ -40,6 +40,8 @@ class Registry:
         Raises UserError (listing the known names and the closest one) for an unknown name, and
         for a registered target that fails to import.
         """
+        if name not in self.targets():
+            refresh()  # a plugin may have been installed since the entry points were read
         for ep in self.entry_points():
             if ep.name == name:
                 try:
@@ -50,6 +52,14 @@ class Registry:
                         f"{type(exc).__name__}: {exc}"
                     ) from exc
         raise UserError(unknown_name_message(self.kind, name, self.names()))
+
+
+def refresh() -> None:
+    """Forget the entry points read so far (they are read again on next use)."""
+    _entry_points.cache_clear()
+    metadata_cache = getattr(metadata, "_cache_clear", None)
+    if callable(metadata_cache):
+        metadata_cache()
 
 
 @functools.cache
@@ -94,12 +104,15 @@ def find_task(task: str) -> tuple[Any, Any]:
 
     Raises UserError naming the closest known task when no suite has it.
     """
-    known: list[str] = []
-    for suite in all_suites().values():
-        names = suite.task_names()
-        if task in names:
-            return suite, suite.task_info(task)
-        known.extend(names)
+    for attempt in range(2):
+        known: list[str] = []
+        for suite in all_suites().values():
+            names = suite.task_names()
+            if task in names:
+                return suite, suite.task_info(task)
+            known.extend(names)
+        if attempt == 0:
+            refresh()  # a task plugin may have been installed since
     close = difflib.get_close_matches(task, known, n=1, cutoff=0.5)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     raise UserError(

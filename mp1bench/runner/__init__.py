@@ -88,6 +88,7 @@ def expand(
     exp = load_experiment(name)
     prof = profile or exp.get("profile", "smoke")
     out = Expansion(name=exp["name"], profile=prof, notes=list(exp.get("notes", [])))
+    registry.refresh()  # an experiment may name a suite installed since the last lookup
     known_tasks = {t for s in registry.all_suites().values() for t in s.task_names()}
     for group in exp.get("grid", []):
         gname = group.get("name", "main")

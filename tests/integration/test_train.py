@@ -48,19 +48,15 @@ def run_cli(args, env_extra):
     )
 
 
+def smoke_args(results, data_root):
+    """The command line of the smoke run of MP1 on reach used by these tests."""
+    return ["train", "mp1", "reach", "--profile", "smoke", "--results", str(results),
+            "--data", str(data_root)]  # fmt: skip
+
+
 def test_smoke_run_resumes_after_sigkill(tmp_path, data_root):
     results = tmp_path / "results"
-    args = [
-        "train",
-        "mp1",
-        "reach",
-        "--profile",
-        "smoke",
-        "--results",
-        str(results),
-        "--data",
-        str(data_root),
-    ]
+    args = smoke_args(results, data_root)
     spec, _, cfg, _ = resolve("mp1", "reach", 0, "smoke")
     run = RunDir.of(spec.run_id, results)
     proc = run_cli(args, {})
@@ -99,19 +95,7 @@ def test_nan_loss_writes_error_json(tmp_path, data_root, monkeypatch, capsys):
         return loss * float("nan"), logs
 
     monkeypatch.setattr(MP1Policy, "compute_loss", poisoned)
-    code = main(
-        [
-            "train",
-            "mp1",
-            "reach",
-            "--profile",
-            "smoke",
-            "--results",
-            str(tmp_path),
-            "--data",
-            str(data_root),
-        ]
-    )
+    code = main(smoke_args(tmp_path, data_root))
     assert code != 0
     spec, *_ = resolve("mp1", "reach", 0, "smoke")
     error = json.loads(RunDir.of(spec.run_id, tmp_path).error.read_text())

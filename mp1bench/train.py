@@ -77,7 +77,6 @@ def stop_signals() -> Iterator[dict[str, int]]:
     flag: dict[str, Any] = {}
     handled = (signal.SIGTERM, signal.SIGUSR2)
     old: dict[int, Any] = {}
-    flag_previous = old
     try:
         for sig in handled:
             old[sig] = signal.signal(sig, lambda s, _f: flag.__setitem__("signal", s))
@@ -86,7 +85,7 @@ def stop_signals() -> Iterator[dict[str, int]]:
     try:
         yield flag
         if "signal" in flag:  # hand the signal on (submitit requeues from our checkpoint)
-            previous = flag_previous.get(flag["signal"])
+            previous = old.get(flag["signal"])
             if callable(previous):
                 previous(flag["signal"], None)
     finally:
@@ -134,9 +133,9 @@ class Trainer:
             return read_json(self.run.summary)
         self._write_spec()
         self.run.error.unlink(missing_ok=True)
-        from mp1bench.store import append_jsonl as _append
-
-        _append(self.run.path / "where.jsonl", {**_where(), "time": datetime.now(UTC).isoformat()})
+        append_jsonl(
+            self.run.path / "where.jsonl", {**_where(), "time": datetime.now(UTC).isoformat()}
+        )
         try:
             return self._train()
         except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit

@@ -162,6 +162,9 @@ class TrainConfig:
     ckpt_every: int = 50
     num_threads: int = 0  # 0 leaves torch's default
     device: str = field(default="auto", metadata=INFERENCE_ONLY)
+    # evaluation's predict_action: plain | fast (noise buffer) | compile (fast + torch.compile,
+    # 0.8x on CPU at cpu size, outputs within 1e-6) | graph (fast + CUDA graph, CUDA only)
+    inference_path: str = field(default="plain", metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "n_demos", "num_points", "horizon", "n_obs_steps"):
@@ -173,6 +176,9 @@ class TrainConfig:
                 f" at n_obs_steps-1={self.n_obs_steps - 1} of horizon {self.horizon}"
             )
         check_choice("train", "device", self.device, ("auto", "cpu", "cuda"))
+        check_choice(
+            "train", "inference_path", self.inference_path, ("plain", "fast", "compile", "graph")
+        )
 
 
 @dataclass(frozen=True)

@@ -163,20 +163,28 @@ class Trainer:
         done = read_jsonl(path)
         if done:
             return done[0]
+        rec = {**self.evaluate_final(), "name": name, "epoch": self.cfg.epochs}
+        append_jsonl(path, rec)
+        return rec
+
+    def evaluate_final(self, episodes: range | None = None) -> dict[str, Any]:
+        """Return the evaluation record of the finished run's EMA weights on evaluation
+        episodes `episodes` (default: the run's own, 0 .. eval_episodes - 1; other ranges
+        draw other, still odd, env seeds). Nothing is written. Raises UserError if the run
+        has not finished."""
         final = self.run.path / "final.pt"
         if not self.run.done or not final.exists():
-            raise UserError(f"run {self.spec.run_id} has not finished; train it before {name}")
+            raise UserError(f"run {self.spec.run_id} has not finished; train it first")
         policy = self._setup()
         policy.load_state_dict(
             torch.load(final, map_location=self.device, weights_only=True)["ema"]
         )
-        env = self.suite.make_env(self.spec.task, self._seeds()[0], self.cfg.num_points)
+        seeds = self._seeds(episodes)
+        env = self.suite.make_env(self.spec.task, seeds[0], self.cfg.num_points)
         try:
-            rec = {**self._evaluate(policy, env), "name": name, "epoch": self.cfg.epochs}
+            return self._evaluate(policy, env, seeds)
         finally:
             env.close()
-        append_jsonl(path, rec)
-        return rec
 
     def _write_spec(self) -> None:
         spec = to_dict(self.spec)
@@ -320,26 +328,41 @@ class Trainer:
                 env.close()
         return self._finish(ema.model, step, time.perf_counter() - t0)
 
-    def _seeds(self) -> list[int]:
+    def _seeds(self, episodes: range | None = None) -> list[int]:
         from mp1bench.data.demos import eval_seed
 
-        return [eval_seed(self.spec.seed, e) for e in range(self.cfg.eval_episodes)]
+        episodes = range(self.cfg.eval_episodes) if episodes is None else episodes
+        return [eval_seed(self.spec.seed, e) for e in episodes]
 
-    def _evaluate(self, model: torch.nn.Module, env: Any) -> dict[str, Any]:
+    def _evaluate(
+        self, model: torch.nn.Module, env: Any, seeds: list[int] | None = None
+    ) -> dict[str, Any]:
         from mp1bench.evaluate import rollout
 
         model.eval()
+        path = self.cfg.inference_path
+        if path != "plain":
+            if path == "graph" and self.device.type != "cuda":
+                raise UserError("train.inference_path=graph needs a CUDA device")
+            model.enable_fast_inference(
+                1, self.device, cuda_graph=path == "graph", compile=path == "compile"
+            )
         start = time.perf_counter()
-        result = rollout(
-            env,
-            model.predict_action,
-            self._seeds(),
-            self.cfg.n_obs_steps,
-            self.info.success_rule,
-            self.device,
-            progress=self.progress,
-        )
-        return {**result.record(), "eval_s": time.perf_counter() - start, "nfe": model.nfe}
+        try:
+            result = rollout(
+                env,
+                model.predict_action,
+                seeds or self._seeds(),
+                self.cfg.n_obs_steps,
+                self.info.success_rule,
+                self.device,
+                progress=self.progress,
+            )
+        finally:
+            if path != "plain":
+                model.disable_fast_inference()
+        record = {**result.record(), "eval_s": time.perf_counter() - start, "nfe": model.nfe}
+        return {**record, "inference_path": path}
 
     def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
         from mp1bench.profiles import load_profile

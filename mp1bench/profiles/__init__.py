@@ -84,6 +84,22 @@ def split_overrides(items: list[str], policy_cls: type) -> tuple[list[str], list
     return train, policy
 
 
+def split_inference_only(items: list[str], policy_cls: type) -> tuple[list[str], list[str]]:
+    """Return (training, inference-only) items of `items`: a key whose field is marked
+    INFERENCE_ONLY (device, inference_path, nfe, ddim_steps) is a runtime setting, not part of
+    the run's spec. Raises UserError for an unknown key."""
+    train_items, policy_items = split_overrides(items, policy_cls)
+    fields = {
+        **{f.name: f for f in dataclasses.fields(TrainConfig)},
+        **{f.name: f for f in dataclasses.fields(policy_cls.config_class)},
+    }
+    spec, runtime = [], []
+    for item in train_items + policy_items:
+        key = item.partition("=")[0]
+        (runtime if fields[key].metadata.get("inference_only") else spec).append(item)
+    return spec, runtime
+
+
 def resolve(
     method: str, task: str, seed: int, profile: str, overrides: list[str] | None = None
 ) -> tuple[RunSpec, Any, TrainConfig, Profile]:

@@ -165,6 +165,8 @@ class TrainConfig:
     # evaluation's predict_action: plain | fast (noise buffer) | compile (fast + torch.compile,
     # 0.8x on CPU at cpu size, outputs within 1e-6) | graph (fast + CUDA graph, CUDA only)
     inference_path: str = field(default="plain", metadata=INFERENCE_ONLY)
+    # mirror losses and evaluations to none | tensorboard | wandb (none: $MP1BENCH_LOGGER)
+    logger: str = field(default="none", metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "n_demos", "num_points", "horizon", "n_obs_steps"):
@@ -179,6 +181,7 @@ class TrainConfig:
         check_choice(
             "train", "inference_path", self.inference_path, ("plain", "fast", "compile", "graph")
         )
+        check_choice("train", "logger", self.logger, ("none", "tensorboard", "wandb"))
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from mp1bench import registry
 from mp1bench.config import RunSpec, TrainConfig, apply_overrides, to_dict
 from mp1bench.errors import UserError
+from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.policy import Shapes
@@ -255,6 +256,7 @@ class Trainer:
             log.info("resuming %s from epoch %d", spec.run_id, start)
         evals = eval_epochs(cfg)
         recorded = {r["epoch"] for r in self.run.read_evals()}
+        logger = make_logger(cfg.logger, self.run.path, spec.run_id, to_dict(spec))
         t0 = time.perf_counter() - wall_before
         env = None
         bar = tqdm(
@@ -283,6 +285,7 @@ class Trainer:
                         ema.update(policy)
                         step += 1
                         losses.append(loss.item())
+                        logger.log_train(step, {**logs, "lr": sched.get_last_lr()[0]})
                     train_loss = float(np.mean(losses))
                     append_jsonl(
                         self.run.train_log, {"epoch": epoch, "step": step, "loss": train_loss}
@@ -301,6 +304,7 @@ class Trainer:
                             wall_s=time.perf_counter() - t0,
                         )
                         append_jsonl(self.run.evals, rec)
+                        logger.log_eval(step, rec)
                         recorded.add(epoch)
                         evaluated = True
                         bar.set_postfix(loss=f"{train_loss:.4f}", success=rec["success_rate"])
@@ -324,6 +328,7 @@ class Trainer:
                 raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
         finally:
             bar.close()
+            logger.close()
             if env is not None:
                 env.close()
         return self._finish(ema.model, step, time.perf_counter() - t0)

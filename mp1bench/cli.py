@@ -56,16 +56,31 @@ def _cmd_demos(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_import_minari(args: argparse.Namespace) -> int:
+    from mp1bench.data.minari_import import import_minari
+
+    path = import_minari(
+        args.task, args.dataset_dir, n=args.n, points=args.points, seed=args.seed, root=args.data
+    )
+    print(path)
+    return 0
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
-    from mp1bench.profiles import resolve
+    from mp1bench.profiles import resolve, split_inference_only
+    from mp1bench.registry import get_policy_class
     from mp1bench.store import RunDir
     from mp1bench.train import NonFiniteLoss, Preempted, train
 
-    spec, _, _, prof = resolve(args.method, args.task, args.seed, args.profile, args.overrides)
+    overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
+    runtime = [*runtime, *args.runtime]
+    spec, _, _, prof = resolve(args.method, args.task, args.seed, args.profile, overrides)
     run = RunDir.of(spec.run_id, args.results)
     print(f"run {spec.run_id}: {run.path}", flush=True)
+    if runtime:
+        print(f"runtime settings (not part of the run id): {' '.join(runtime)}", flush=True)
     try:
-        summary = train(spec, results=args.results, data=args.data, runtime=args.runtime)
+        summary = train(spec, results=args.results, data=args.data, runtime=runtime)
     except NonFiniteLoss as exc:
         print(f"mp1bench: run failed: {exc} (see {run.error})", file=sys.stderr)
         return 1
@@ -264,7 +279,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="key=value",
-        help="inference-only setting (device, nfe, ddim_steps), not part of the run id",
+        help="inference-only setting (device, inference_path, nfe, ddim_steps), not part of the"
+        " run id (a bare key=value of one of these is moved here)",
     )
     p.add_argument("overrides", nargs="*", metavar="key=value")
     p.set_defaults(func=_cmd_train)
@@ -323,6 +339,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
     p.set_defaults(func=_cmd_demos)
+
+    p = sub.add_parser("import-minari", help="import a local Minari (D4RL) Adroit dataset as demos")
+    p.add_argument("task")
+    p.add_argument("dataset_dir", help="the dataset folder (holding data/main_data.hdf5)")
+    p.add_argument("--n", type=int, default=None, help="episodes to import (default all)")
+    p.add_argument("--points", type=int, default=512)
+    p.add_argument("--seed", type=int, default=0, help="demo seed the store is filed under")
+    p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
+    p.set_defaults(func=_cmd_import_minari)
     return parser
 
 

@@ -102,15 +102,22 @@ def all_suites() -> dict[str, Any]:
 def find_task(task: str) -> tuple[Any, Any]:
     """Return (suite, catalogue row) of the task named `task` in any installed suite.
 
-    Raises UserError naming the closest known task when no suite has it.
+    A suite may map short names to its tasks in an optional `aliases` dict; an alias resolves
+    to the canonical row (its `name` is the canonical task name), unless some suite has a task
+    of that name. Raises UserError naming the closest known task when no suite has it.
     """
     for attempt in range(2):
         known: list[str] = []
-        for suite in all_suites().values():
+        suites = list(all_suites().values())
+        for suite in suites:
             names = suite.task_names()
             if task in names:
                 return suite, suite.task_info(task)
             known.extend(names)
+        for suite in suites:  # a task name always wins over another suite's alias
+            aliases = getattr(suite, "aliases", None) or {}
+            if task in aliases:  # a short name, e.g. `door` for adroit-door
+                return suite, suite.task_info(aliases[task])
         if attempt == 0:
             refresh()  # a task plugin may have been installed since
     close = difflib.get_close_matches(task, known, n=1, cutoff=0.5)

@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 GENERATOR_VERSION = 1  # bump when demo generation changes what it writes
 ATTEMPTS_PER_SEED = 100_000
 MIN_SUCCESS_STEPS = 5  # an episode is kept if info["success"] holds on at least this many steps
+# ... and, for tasks whose success_rule is "final", only if it also holds on the last step
 
 
 def demo_seed(seed: int, attempt: int) -> int:
@@ -71,25 +72,32 @@ def _versions() -> dict[str, str]:
 
 def record_episode(
     env: Any, expert: Any, env_seed: int, length: int
-) -> tuple[dict[str, np.ndarray], int]:
+) -> tuple[dict[str, np.ndarray], int, bool]:
     """Roll out `expert` for up to `length` steps from `env.reset(seed=env_seed)`.
 
     Returns ({"point_cloud", "agent_pos", "action"} stacked over the steps, number of steps
-    on which info["success"] was true).
+    on which info["success"] was true, whether it was true on the last step).
     """
     obs, _ = env.reset(seed=env_seed)
     frames: dict[str, list[np.ndarray]] = {"point_cloud": [], "agent_pos": [], "action": []}
-    successes = 0
+    successes, last = 0, False
     for _ in range(length):
         action = np.asarray(expert(env, obs), dtype=np.float32)
         frames["point_cloud"].append(obs["point_cloud"])
         frames["agent_pos"].append(obs["agent_pos"])
         frames["action"].append(action)
         obs, _, terminated, truncated, info = env.step(action)
-        successes += bool(info.get("success", False))
+        last = bool(info.get("success", False))
+        successes += last
         if terminated or truncated:
             break
-    return {k: np.stack(v).astype(np.float32) for k, v in frames.items()}, successes
+    return {k: np.stack(v).astype(np.float32) for k, v in frames.items()}, successes, last
+
+
+def keep_episode(successes: int, last_success: bool, success_rule: str) -> bool:
+    """Return whether a demo episode is kept: at least MIN_SUCCESS_STEPS successful steps, and
+    for success_rule "final" a successful last step as well."""
+    return successes >= MIN_SUCCESS_STEPS and (success_rule != "final" or last_success)
 
 
 def generate_demos(
@@ -112,6 +120,7 @@ def generate_demos(
     if n < 1 or points < 1:
         raise UserError(f"need n >= 1 and points >= 1, got n={n}, points={points}")
     suite, info = find_task(task)
+    task = info.name  # canonical: an alias (`door`) stores under its task's name (adroit-door)
     path = demo_path(suite.name, task, n, points, seed, root)
     path.parent.mkdir(parents=True, exist_ok=True)
     with _exclusive(path.with_name(path.name + ".lock")):  # one writer; others wait, then reuse
@@ -155,14 +164,21 @@ def _generate_locked(
                 break
             env_seed = demo_seed(seed, attempt)
             tried.append(env_seed)
-            episode, successes = record_episode(env, expert, env_seed, info.episode_length)
-            if successes >= MIN_SUCCESS_STEPS:
+            episode, successes, last = record_episode(env, expert, env_seed, info.episode_length)
+            if keep_episode(successes, last, info.success_rule):
                 episodes.append(episode)
                 kept_seeds.append(env_seed)
                 success_steps.append(successes)
                 bar.update(1)
             else:
-                log.info("%s: seed %d rejected (%d success steps)", task, env_seed, successes)
+                log.info(
+                    "%s: seed %d rejected (%d success steps, last step %s)",
+                    task,
+                    env_seed,
+                    successes,
+                    "succeeded" if last else "failed",
+                )
+            bar.set_postfix(kept=len(episodes), rejected=len(tried) - len(episodes))
     finally:
         bar.close()
         env.close()
@@ -183,6 +199,7 @@ def _generate_locked(
         "success": [True] * n,
         "success_steps": success_steps,
         "min_success_steps": MIN_SUCCESS_STEPS,
+        "success_rule": info.success_rule,
         "points": points,
         "episode_length": info.episode_length,
         "camera": info.camera,

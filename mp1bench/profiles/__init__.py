@@ -111,7 +111,8 @@ def resolve(
     from mp1bench.registry import find_task, get_policy_class
 
     cls = get_policy_class(method)
-    suite, _ = find_task(task)
+    suite, info = find_task(task)
+    task = info.name  # an alias (e.g. `door` for adroit-door) names the canonical task
     pcfg, train, prof = _profile_configs(method, suite.name, profile)
     train_items, policy_items = split_overrides(list(overrides or []), cls)
     train = apply_overrides(train, train_items, what="train")

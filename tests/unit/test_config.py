@@ -42,7 +42,8 @@ def test_cli_unknown_policy_suggests_closest(capsys):
 
 def test_run_id_is_stable_and_ignores_inference_only_fields():
     a = make_spec("mp1", "reach", 0, "smoke", MP1Config(), TrainConfig())
-    b = make_spec("mp1", "reach", 0, "smoke", MP1Config(nfe=4), TrainConfig(device="cpu", inference_path="compile"))
+    runtime = TrainConfig(device="cpu", inference_path="compile", logger="tensorboard")
+    b = make_spec("mp1", "reach", 0, "smoke", MP1Config(nfe=4), runtime)
     c = make_spec("mp1", "reach", 0, "smoke", MP1Config(cfg_scale=1.0), TrainConfig())
     assert a.run_id == b.run_id and len(a.run_id) == 12
     assert a.run_id != c.run_id

@@ -74,27 +74,58 @@ def _write_run(results, job) -> None:
     if job.runtime:
         rate = _rate(s.run_id, job.variant)
         (run / "evals").mkdir(parents=True, exist_ok=True)
-        rec = {"success": [i < rate * 4 for i in range(4)], "success_rate": rate,
-               "infer_ms_median": 3.0 + len(job.variant), "nfe": int(job.variant[-1]), "epoch": 2}
+        rec = {
+            "success": [i < rate * 4 for i in range(4)],
+            "success_rate": rate,
+            "infer_ms_median": 3.0 + len(job.variant),
+            "nfe": int(job.variant[-1]),
+            "epoch": 2,
+        }
         (run / "evals" / f"{job.variant}.jsonl").write_text(json.dumps(rec) + "\n")
         return
     if run.exists():
         return
     run.mkdir(parents=True)
-    spec = {"method": s.method, "task": s.task, "seed": s.seed, "profile": s.profile,
-            "policy": dict(s.policy), "train": dict(s.train)}
+    spec = {
+        "method": s.method,
+        "task": s.task,
+        "seed": s.seed,
+        "profile": s.profile,
+        "policy": dict(s.policy),
+        "train": dict(s.train),
+    }
     (run / "spec.json").write_text(json.dumps({"run_id": s.run_id, "spec": spec}))
     rates = [_rate(s.run_id, e) for e in range(3)]
     ms = 20.0 if s.method == "dp3" else 4.0
     with open(run / "evals.jsonl", "w") as f:
         for e, r in enumerate(rates):
-            f.write(json.dumps({"epoch": e, "step": 10 * e, "success_rate": r,
-                                "success": [i < r * 4 for i in range(4)], "infer_ms_median": ms,
-                                "nfe": 10 if s.method == "dp3" else 1}) + "\n")
-    summary = {"method": s.method, "task": s.task, "seed": s.seed, "profile": s.profile,
-               "epochs": 2, "eval_episodes": 4, "eval_epochs": [0, 1, 2], "success_rates": rates,
-               "infer_ms_median": ms, "nfe": 10 if s.method == "dp3" else 1, "n_params": 1000,
-               "profile_deviations": ["test"]}
+            f.write(
+                json.dumps(
+                    {
+                        "epoch": e,
+                        "step": 10 * e,
+                        "success_rate": r,
+                        "success": [i < r * 4 for i in range(4)],
+                        "infer_ms_median": ms,
+                        "nfe": 10 if s.method == "dp3" else 1,
+                    }
+                )
+                + "\n"
+            )
+    summary = {
+        "method": s.method,
+        "task": s.task,
+        "seed": s.seed,
+        "profile": s.profile,
+        "epochs": 2,
+        "eval_episodes": 4,
+        "eval_epochs": [0, 1, 2],
+        "success_rates": rates,
+        "infer_ms_median": ms,
+        "nfe": 10 if s.method == "dp3" else 1,
+        "n_params": 1000,
+        "profile_deviations": ["test"],
+    }
     (run / "summary.json").write_text(json.dumps(summary))
 
 
@@ -106,7 +137,8 @@ def store(tmp_path_factory):
     results = tmp / "results"
     jobs = expand(str(exp)).jobs
     for job in sorted(jobs, key=lambda j: bool(j.runtime)):  # base runs before re-evaluations
-        if (job.spec.method, job.spec.task, job.spec.seed) != MISSING:
+        key = (job.spec.method, job.spec.task, job.spec.seed)
+        if key != MISSING and job.spec.task != "adroit-pen":  # adroit-pen: never run
             _write_run(results, job)
     return exp, results, tmp / "report"
 
@@ -123,7 +155,8 @@ def test_collect_keeps_missing_cells(store):
     miss = df[(df.method == "dp3") & (df.task == "button-press") & (df.seed == 1)]
     assert list(miss.state) == ["missing"] and miss.iloc[0].detail == "not run"
     pen = df[df.task == "adroit-pen"]
-    assert len(pen) == 2 and set(pen.state) == {"missing"}  # not installed: on and off
+    assert len(pen) == 2 and set(pen.state) == {"missing"}  # not run: on and off
+    assert set(pen.detail) == {"not run"}
     done = df[(df.group == "main") & (df.state == "done")]
     assert len(done) == 7 and all(len(r) == 3 for r in done.success_rates)
     assert set(df[df.group == "nfe"].state) == {"done"}
@@ -143,12 +176,23 @@ def test_build_report_writes_every_table_and_figure(store):
     assert "no data" not in text and "reduced profile: not comparable" in text.lower()
     assert "profile smoke; epochs 2; 4 episodes per evaluation; seeds 0, 1" in text
     t1 = (out / "tables" / "table1.md").read_text()
-    assert "(paper 88.2±1.1)" in t1 and "— missing (paper 100±0)" in t1  # hammer not installed
+    assert "(paper 88.2±1.1)" in t1 and "— missing (paper 100±0)" in t1  # hammer not run
     assert "[2/21 tasks]" in t1 and "Reduced profile: not comparable" in t1
     per_task = (out / "tables" / "per_task.csv").read_text()
     assert "main,default,DP3,button-press,easy,1/2," in per_task  # the missing seed is counted
     assert "not run" in per_task
     disp = (out / "tables" / "dispersive.md").read_text()
-    assert "— missing (paper 69±2)" in disp  # adroit-pen, not installed
+    assert "— missing (paper 69±2)" in disp  # adroit-pen, not run
     flow = (out / "tables" / "flow_ratio.md").read_text()
     assert "ratio=share: 72.6±3.0; ratio=1-share: 2.4±1.0" in flow and "r ≠ t" in flow
+
+
+def test_collect_marks_tasks_of_uninstalled_suites(tmp_path):
+    exp = tmp_path / "other.toml"
+    exp.write_text(
+        'profile = "smoke"\n[[grid]]\nmethods = ["mp1"]\ntasks = ["door-open", "other-suite-task"]'
+        "\nseeds = [0]\n"
+    )
+    df = collect(str(exp), tmp_path / "results")
+    other = df[df.task == "other-suite-task"]
+    assert list(other.state) == ["missing"] and list(other.detail) == ["task not installed"]

@@ -12,12 +12,21 @@ from mp1bench.runner import expand, experiment_names
 from mp1bench.runner.lock import RunBusy, is_locked, run_lock
 
 
-def test_table1_expands_to_meta_world_runs_and_reports_missing_adroit():
+def test_table1_expands_to_444_runs():
     exp = expand("table1")
     assert exp.profile == "paper"
-    assert len(exp.jobs) == 34 * 4 * 3
+    assert len(exp.jobs) == 37 * 4 * 3 == 444
     assert len({j.spec.run_id for j in exp.jobs}) == len(exp.jobs)
-    assert sorted(exp.missing_tasks) == ["adroit-door", "adroit-hammer", "adroit-pen"]
+    assert exp.missing_tasks == []
+    adroit = [j for j in exp.jobs if j.spec.task.startswith("adroit-")]
+    assert len(adroit) == 3 * 4 * 3 and all(j.spec.train["epochs"] == 3000 for j in adroit)
+
+
+def test_dry_run_of_table1_lists_444_runs(capsys):
+    from mp1bench.cli import main
+
+    assert main(["sweep", "table1", "--dry-run"]) == 0
+    assert "table1 [paper profile]: 444 runs" in capsys.readouterr().out
 
 
 def test_filters():
@@ -40,7 +49,7 @@ def test_training_ablations_are_distinct_runs():
     assert {j.variant for j in jobs} == {
         f"share_r_eq_t={v}" for v in ("0", "0.25", "0.5", "0.75", "1")
     }
-    assert len({j.spec.run_id for j in jobs}) == len(jobs) == 4 * 5 * 3  # Adroit pen missing
+    assert len({j.spec.run_id for j in jobs}) == len(jobs) == 5 * 5 * 3
 
 
 def test_every_builtin_experiment_expands():

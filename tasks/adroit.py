@@ -1,0 +1,340 @@
+"""The Adroit task suite (door, hammer, pen): catalogue from adroit.toml, a point-cloud env
+adapter over gymnasium-robotics' AdroitHand*-v1 envs, and an MPPI planning expert."""
+
+from __future__ import annotations
+
+import tomllib
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mp1bench.envs.base import TaskInfo
+from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+from mp1bench.envs.render import DepthCamera, import_mujoco, select_gl_backend
+from mp1bench.errors import UserError
+from mp1bench.registry import unknown_name_message
+
+select_gl_backend()  # before anything imports mujoco: MuJoCo reads MUJOCO_GL at import
+
+CATALOGUE = Path(__file__).with_name("adroit.toml")
+_INFO_FIELDS = set(TaskInfo.__dataclass_fields__) - {"name", "suite", "extra", "in_table1"}
+_EXPERT_SEED_TAG = 0xAD401  # mixes into the planner's seed so it differs from the env's stream
+
+
+@cache
+def _raw_catalogue() -> dict[str, Any]:
+    """Return adroit.toml parsed (raises UserError if unreadable)."""
+    try:
+        return tomllib.loads(CATALOGUE.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"cannot read the Adroit catalogue {CATALOGUE}: {exc}") from exc
+
+
+@cache
+def _catalogue() -> dict[str, TaskInfo]:
+    """Return {task: TaskInfo} built from adroit.toml (defaults overridden per task)."""
+    raw = _raw_catalogue()
+    rows: dict[str, TaskInfo] = {}
+    for name, entry in raw.get("tasks", {}).items():
+        row = dict(raw.get("defaults", {}))
+        row.update(entry)
+        row["planner"] = {**raw.get("planner", {}), **entry.get("planner", {})}
+        known = {k: row.pop(k) for k in list(row) if k in _INFO_FIELDS}
+        rows[name] = TaskInfo(
+            name=name,
+            suite="adroit",
+            in_table1=True,
+            crop_min=tuple(float(x) for x in known.pop("crop_min")),
+            crop_max=tuple(float(x) for x in known.pop("crop_max")),
+            extra=row,
+            **known,
+        )
+    return rows
+
+
+def _make_raw_env(env_id: str) -> Any:
+    """Return the unwrapped gymnasium-robotics env `env_id` (no time limit or checker wrappers)."""
+    import gymnasium as gym
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    return gym.make(env_id).unwrapped
+
+
+class AdroitPointCloudEnv:
+    """An Adroit env observed as a world-frame point cloud plus the 24 hand joint positions.
+
+    `reset(seed=None) -> (obs, info)` and `step(action) -> (obs, reward, terminated,
+    truncated, info)` follow gymnasium; obs is {"point_cloud": (N, 3) float32, "agent_pos":
+    (24,) float32}; info["success"] is the env's goal_achieved at that step. Every episode has
+    an integer `episode_seed` (the one given to reset, else drawn from a generator seeded at
+    construction), which the planning expert uses to seed itself. `raw` is the
+    gymnasium-robotics env; `model`/`data` its MuJoCo model and data.
+    """
+
+    def __init__(self, info: TaskInfo, seed: int, num_points: int) -> None:
+        import_mujoco()
+        if num_points < 1:
+            raise UserError(f"num_points must be >= 1, got {num_points}")
+        self.task_info = info
+        self.num_points = int(num_points)
+        self.episode_length = int(info.episode_length)
+        self.crop_min = np.asarray(info.crop_min, dtype=np.float32)
+        self.crop_max = np.asarray(info.crop_max, dtype=np.float32)
+        lo, hi = info.extra["agent_pos_qpos"]
+        self._agent_slice = slice(int(lo), int(hi))
+        self.raw = _make_raw_env(info.extra["env_id"])
+        self.model, self.data = self.raw.model, self.raw.data
+        self.action_space = self.raw.action_space
+        self._camera = DepthCamera(
+            self.model,
+            info.camera,
+            int(info.extra.get("image_height", 128)),
+            int(info.extra.get("image_width", 128)),
+        )
+        self._seeds = np.random.default_rng(int(seed))
+        self.episode_seed = int(seed)
+        self.episode_id = 0
+        self.steps = 0
+        self.last_state: np.ndarray = np.zeros(0)
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        depth = self._camera.render(self.data)
+        pos, mat = self._camera.pose(self.data)
+        points = crop(
+            depth_to_points(depth, self._camera.fovy, pos, mat), self.crop_min, self.crop_max
+        )
+        if len(points) == 0:
+            raise UserError(f"the crop box of {self.task_info.name!r} holds no points")
+        cloud = farthest_point_sample(points, self.num_points, seed=None)
+        agent_pos = self.data.qpos[self._agent_slice]
+        return {"point_cloud": cloud.astype(np.float32), "agent_pos": agent_pos.astype(np.float32)}
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Start a new episode; `seed` fixes the env's placement draw (and the expert's seed)."""
+        self.episode_seed = int(seed) if seed is not None else int(self._seeds.integers(2**31))
+        state, _ = self.raw.reset(seed=self.episode_seed, options=options)
+        self.last_state = np.asarray(state, dtype=np.float64)
+        self.episode_id += 1
+        self.steps = 0
+        return self._observe(), {"success": False}
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """Return the observation of the simulator's current state (after a state import)."""
+        return self._observe()
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Apply an action (clipped to the action space); truncated at the episode length."""
+        if self.steps >= self.episode_length:
+            raise UserError("step() called after the episode ended; call reset() first")
+        space = self.action_space
+        act = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), space.low, space.high)
+        state, reward, terminated, truncated, info = self.raw.step(act)
+        self.steps += 1
+        self.last_state = np.asarray(state, dtype=np.float64)
+        info = dict(info)
+        info["success"] = bool(info.get("success", False))
+        truncated = bool(truncated) or self.steps >= self.episode_length
+        return self._observe(), float(reward), bool(terminated), truncated, info
+
+    def close(self) -> None:
+        """Free the renderer and the simulator (safe to call twice)."""
+        self._camera.close()
+        self.raw.close()
+
+
+# --- task costs for the planner: smooth versions of the envs' dense-reward terms ---------------
+
+
+class DoorCost:
+    """Palm to handle, turn the latch, then swing the hinge to 1.57 rad."""
+
+    def __init__(self, model: Any) -> None:
+        self.palm = model.site("S_grasp").id
+        self.handle = model.site("S_handle").id
+        self.hinge = int(model.jnt_qposadr[model.joint("door_hinge").id])
+        self.latch = int(model.jnt_qposadr[model.joint("latch").id])
+
+    def __call__(self, data: Any) -> float:
+        """Return the cost of `data`'s current state."""
+        reach = np.linalg.norm(data.site_xpos[self.palm] - data.site_xpos[self.handle])
+        hinge = data.qpos[self.hinge]
+        latch = min(data.qpos[self.latch], 1.0)
+        return float(reach + 2.0 * (1.57 - hinge) + 0.5 * (1.0 - latch) * (hinge < 0.3))
+
+
+class HammerCost:
+    """Palm to hammer, hammer head to nail, nail to its goal depth."""
+
+    def __init__(self, model: Any) -> None:
+        self.palm = model.site("S_grasp").id
+        self.hammer = model.body("Object").id
+        self.head = model.site("tool").id
+        self.nail = model.site("S_target").id
+        self.goal = model.site("nail_goal").id
+
+    def __call__(self, data: Any) -> float:
+        """Return the cost of `data`'s current state."""
+        sx = data.site_xpos
+        grasp = np.linalg.norm(sx[self.palm] - data.xpos[self.hammer])
+        strike = np.linalg.norm(sx[self.head] - sx[self.nail])
+        drive = np.linalg.norm(sx[self.nail] - sx[self.goal])
+        return float(grasp + strike + 10.0 * drive)
+
+
+class PenCost:
+    """Pen position and orientation error to the target, and a drop penalty that starts while
+    the pen is still in the hand (z < 0.22; it rests at 0.25). Position costs `pos_weight` per
+    metre plus `pos_margin_weight` per metre past 0.04 (success needs < 0.075), orientation
+    `orient_weight` * (1 - cosine similarity) (success needs similarity > 0.95)."""
+
+    def __init__(
+        self,
+        model: Any,
+        pos_weight: float = 5.0,
+        pos_margin_weight: float = 20.0,
+        orient_weight: float = 1.0,
+    ) -> None:
+        self.pen = model.body("Object").id
+        self.goal = model.site("eps_ball").id
+        self.top, self.bottom = model.site("object_top").id, model.site("object_bottom").id
+        self.goal_top = model.site("target_top").id
+        self.goal_bottom = model.site("target_bottom").id
+        self.weights = (float(pos_weight), float(pos_margin_weight), float(orient_weight))
+
+    def __call__(self, data: Any) -> float:
+        """Return the cost of `data`'s current state."""
+        w_pos, w_margin, w_orient = self.weights
+        sx = data.site_xpos
+        pos = data.xpos[self.pen]
+        axis = sx[self.top] - sx[self.bottom]
+        goal_axis = sx[self.goal_top] - sx[self.goal_bottom]
+        similarity = axis @ goal_axis / (np.linalg.norm(axis) * np.linalg.norm(goal_axis))
+        dist = np.linalg.norm(pos - sx[self.goal])
+        miss = w_pos * dist + w_margin * max(0.0, dist - 0.04)
+        dropped = 5.0 * (pos[2] < 0.075) + 20.0 * max(0.0, 0.22 - pos[2])
+        return float(miss + w_orient * (1.0 - similarity) + dropped)
+
+
+COSTS = {"door": DoorCost, "hammer": HammerCost, "pen": PenCost}
+
+
+class AdroitPlanner:
+    """MPPI on a private MjData of the env's model, one iteration per control step.
+
+    Each call saves the env's full integration state, rolls out `samples` action sequences of
+    `horizon` env steps (the env's frame skip, ctrl = act_mean + a * act_rng as the env does),
+    weights them by softmin of the summed task cost and returns the first action of the
+    weighted plan; the plan is shifted by one step and warm-starts the next call. Noise is
+    drawn at `knots` knots and linearly interpolated; sample 0 is the noise-free plan. The
+    generator is seeded from `env.episode_seed` at each new episode, so the same env seed gives
+    the same actions.
+    """
+
+    def __init__(self, task: str, cost: str, params: dict[str, Any]) -> None:
+        self.task = task
+        self.cost_name = cost
+        self.samples = int(params["samples"])
+        self.horizon = int(params["horizon"])
+        self.knots = int(params["knots"])
+        self.noise_std = float(params["noise_std"])
+        self.temperature = float(params["temperature"])
+        self.cost_weights = dict(params.get("cost", {}))
+        if self.samples < 1 or self.horizon < 1 or self.knots < 1:
+            raise UserError(f"{task}: planner samples, horizon and knots must be >= 1")
+        self._episode: tuple[int, int] | None = None
+        self._interp = _interpolation_matrix(self.horizon, self.knots)
+
+    def _start_episode(self, env: Any) -> None:
+        mujoco = import_mujoco()
+        model = env.model
+        self._mujoco = mujoco
+        self._model = model
+        self._data = mujoco.MjData(model)
+        self._spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._state = np.zeros(mujoco.mj_stateSize(model, self._spec))
+        self._cost = COSTS[self.cost_name](model, **self.cost_weights)
+        self._act_mean = np.asarray(env.raw.act_mean, dtype=np.float64)
+        self._act_rng = np.asarray(env.raw.act_rng, dtype=np.float64)
+        self._frame_skip = int(env.raw.frame_skip)
+        self._plan = np.zeros((self.horizon, model.nu))  # mid-range servo targets: a loose grip
+        self._rng = np.random.default_rng([_EXPERT_SEED_TAG, int(env.episode_seed)])
+        self._episode = (id(env), env.episode_id)
+
+    def _rollout_cost(self, actions: np.ndarray) -> float:
+        """Return the summed cost of `actions` (H, nu) from the saved state."""
+        mujoco, model, data = self._mujoco, self._model, self._data
+        mujoco.mj_setState(model, data, self._state, self._spec)
+        total = 0.0
+        for action in actions:
+            data.ctrl[:] = self._act_mean + action * self._act_rng
+            mujoco.mj_step(model, data, nstep=self._frame_skip)
+            total += self._cost(data)
+        return total
+
+    def __call__(self, env: Any, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """Return the (nu,) float32 action in [-1, 1] for the env's current state."""
+        if self._episode != (id(env), env.episode_id):
+            self._start_episode(env)
+        self._mujoco.mj_getState(self._model, env.data, self._state, self._spec)
+        noise = self._rng.normal(0.0, self.noise_std, (self.samples, self.knots, self._model.nu))
+        noise[0] = 0.0
+        candidates = np.clip(self._plan[None] + self._interp @ noise, -1.0, 1.0)
+        costs = np.array([self._rollout_cost(c) for c in candidates])
+        spread = max(float(costs.max() - costs.min()), 1e-9)
+        weights = np.exp(-(costs - costs.min()) / (self.temperature * spread))
+        plan = np.tensordot(weights / weights.sum(), candidates, axes=1)
+        action = plan[0].astype(np.float32)
+        self._plan = np.concatenate([plan[1:], plan[-1:]])
+        return action
+
+
+def _interpolation_matrix(horizon: int, knots: int) -> np.ndarray:
+    """Return the (horizon, knots) matrix that linearly interpolates knot values over steps."""
+    if knots == 1:
+        return np.ones((horizon, 1))
+    at = np.linspace(0.0, knots - 1, horizon)
+    eye = np.eye(knots)
+    return np.stack([np.interp(at, np.arange(knots), eye[k]) for k in range(knots)], axis=1)
+
+
+class AdroitSuite:
+    """The `adroit` entry of the `mp1bench.tasks` group."""
+
+    name = "adroit"
+
+    @property
+    def aliases(self) -> dict[str, str]:
+        """Return {short name: task}, e.g. {"door": "adroit-door"}."""
+        return dict(_raw_catalogue().get("aliases", {}))
+
+    def task_names(self) -> list[str]:
+        """Return the three Adroit task names."""
+        return list(_catalogue())
+
+    def task_info(self, task: str) -> TaskInfo:
+        """Return the catalogue row of `task` or of its alias (raises UserError if unknown)."""
+        rows = _catalogue()
+        task = self.aliases.get(task, task)
+        if task not in rows:
+            raise UserError(unknown_name_message("Adroit task", task, list(rows)))
+        return rows[task]
+
+    def make_env(self, task: str, seed: int, num_points: int) -> AdroitPointCloudEnv:
+        """Return the point-cloud env of `task` seeded with `seed` (raises UserError)."""
+        return AdroitPointCloudEnv(self.task_info(task), seed, num_points)
+
+    def expert(self, task: str, **overrides: Any) -> AdroitPlanner:
+        """Return the MPPI expert of `task`; `overrides` replace planner parameters."""
+        info = self.task_info(task)
+        params = {**info.extra["planner"], **overrides}
+        return AdroitPlanner(info.name, info.name.removeprefix("adroit-"), params)
+
+
+SUITE = AdroitSuite()

@@ -10,8 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mp1bench.envs.base import TaskInfo
-from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+from mp1bench.envs.base import PointCloudEnv, TaskInfo
 from mp1bench.envs.render import DepthCamera, import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
 from mp1bench.registry import unknown_name_message
@@ -63,7 +62,7 @@ def _make_raw_env(env_id: str) -> Any:
     return gym.make(env_id).unwrapped
 
 
-class AdroitPointCloudEnv:
+class AdroitPointCloudEnv(PointCloudEnv):
     """An Adroit env observed as a world-frame point cloud plus the 24 hand joint positions.
 
     `reset(seed=None) -> (obs, info)` and `step(action) -> (obs, reward, terminated,
@@ -100,17 +99,17 @@ class AdroitPointCloudEnv:
         self.steps = 0
         self.last_state: np.ndarray = np.zeros(0)
 
-    def _observe(self) -> dict[str, np.ndarray]:
-        depth = self._camera.render(self.data)
-        pos, mat = self._camera.pose(self.data)
-        points = crop(
-            depth_to_points(depth, self._camera.fovy, pos, mat), self.crop_min, self.crop_max
-        )
-        if len(points) == 0:
-            raise UserError(f"the crop box of {self.task_info.name!r} holds no points")
-        cloud = farthest_point_sample(points, self.num_points, seed=None)
-        agent_pos = self.data.qpos[self._agent_slice]
-        return {"point_cloud": cloud.astype(np.float32), "agent_pos": agent_pos.astype(np.float32)}
+    def _sim_data(self) -> Any:
+        return self.data
+
+    def _agent_pos(self) -> np.ndarray:
+        return self.data.qpos[self._agent_slice]
+
+    def _clip(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, self.action_space.low, self.action_space.high)
+
+    def _raw_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        return self.raw.step(action)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
@@ -126,22 +125,6 @@ class AdroitPointCloudEnv:
     def observe(self) -> dict[str, np.ndarray]:
         """Return the observation of the simulator's current state (after a state import)."""
         return self._observe()
-
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Apply an action (clipped to the action space); truncated at the episode length."""
-        if self.steps >= self.episode_length:
-            raise UserError("step() called after the episode ended; call reset() first")
-        space = self.action_space
-        act = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), space.low, space.high)
-        state, reward, terminated, truncated, info = self.raw.step(act)
-        self.steps += 1
-        self.last_state = np.asarray(state, dtype=np.float64)
-        info = dict(info)
-        info["success"] = bool(info.get("success", False))
-        truncated = bool(truncated) or self.steps >= self.episode_length
-        return self._observe(), float(reward), bool(terminated), truncated, info
 
     def close(self) -> None:
         """Free the renderer and the simulator (safe to call twice)."""

@@ -10,8 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mp1bench.envs.base import TaskInfo
-from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+from mp1bench.envs.base import PointCloudEnv, TaskInfo
 from mp1bench.envs.render import DepthCamera, import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
 from mp1bench.registry import unknown_name_message
@@ -50,7 +49,7 @@ def _catalogue() -> dict[str, TaskInfo]:
     return rows
 
 
-class MetaWorldPointCloudEnv:
+class MetaWorldPointCloudEnv(PointCloudEnv):
     """A Meta-World v3 env observed as a world-frame point cloud plus 9-d gripper state.
 
     `reset(seed=None) -> (obs, info)` and `step(action) -> (obs, reward, terminated,
@@ -92,23 +91,26 @@ class MetaWorldPointCloudEnv:
             int(extra.get("image_width", 128)),
         )
         self.last_state: np.ndarray = np.zeros(39)
-        self._steps = 0
+        self.steps = 0
 
-    def _observe(self) -> dict[str, np.ndarray]:
+    def _sim_data(self) -> Any:
+        return self.unwrapped_mw.data
+
+    def _agent_pos(self) -> np.ndarray:
         data = self.unwrapped_mw.data
-        depth = self._camera.render(data)
-        pos, mat = self._camera.pose(data)
-        points = crop(
-            depth_to_points(depth, self._camera.fovy, pos, mat), self.crop_min, self.crop_max
+        return np.concatenate(
+            [
+                self.unwrapped_mw.tcp_center,
+                data.site("rightEndEffector").xpos,
+                data.site("leftEndEffector").xpos,
+            ]
         )
-        if len(points) == 0:
-            raise UserError(f"the crop box of {self.task_info.name!r} holds no points")
-        cloud = farthest_point_sample(points, self.num_points, seed=None)
-        agent_pos = np.concatenate(
-            [data.site("rightEndEffector").xpos, data.site("leftEndEffector").xpos]
-        )
-        agent_pos = np.concatenate([self.unwrapped_mw.tcp_center, agent_pos])
-        return {"point_cloud": cloud.astype(np.float32), "agent_pos": agent_pos.astype(np.float32)}
+
+    def _clip(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, -1.0, 1.0)
+
+    def _raw_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        return self.unwrapped_mw.step(action)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
@@ -118,23 +120,8 @@ class MetaWorldPointCloudEnv:
             self.unwrapped_mw.seed(int(seed))
         state, _ = self.unwrapped_mw.reset()
         self.last_state = np.asarray(state, dtype=np.float64)
-        self._steps = 0
+        self.steps = 0
         return self._observe(), {"success": False}
-
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Apply a 4-d action in [-1, 1]; truncated is True at the episode length."""
-        if self._steps >= self.episode_length:
-            raise UserError("step() called after the episode ended; call reset() first")
-        act = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
-        state, reward, terminated, truncated, info = self.unwrapped_mw.step(act)
-        self._steps += 1
-        self.last_state = np.asarray(state, dtype=np.float64)
-        info = dict(info)
-        info["success"] = bool(info.get("success", False))
-        truncated = bool(truncated) or self._steps >= self.episode_length
-        return self._observe(), float(reward), bool(terminated), truncated, info
 
     def close(self) -> None:
         """Free the renderer and the simulator (safe to call twice)."""

@@ -70,6 +70,26 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def store_attrs(generator: str, suite: Any, info: Any, points: int, seed: int) -> dict[str, Any]:
+    """Return the attributes every demo store carries: who wrote it with which env versions,
+    the task, and how it was observed (points, episode length, camera, crop box)."""
+    return {
+        "generator": generator,
+        "generator_version": GENERATOR_VERSION,
+        "env_versions": _versions(),
+        "suite": suite.name,
+        "task": info.name,
+        "base_seed": seed,
+        "success_rule": info.success_rule,
+        "points": points,
+        "episode_length": info.episode_length,
+        "camera": info.camera,
+        "camera_pos": info.extra.get("camera_pos"),
+        "crop_min": list(info.crop_min),
+        "crop_max": list(info.crop_max),
+    }
+
+
 def record_episode(
     env: Any, expert: Any, env_seed: int, length: int
 ) -> tuple[dict[str, np.ndarray], int, bool]:
@@ -188,24 +208,12 @@ def _generate_locked(
             f"(needed {n}); try a smaller n or another seed"
         )
     attrs = {
-        "generator": "mp1bench.data.demos",
-        "generator_version": GENERATOR_VERSION,
-        "env_versions": _versions(),
-        "suite": suite.name,
-        "task": task,
-        "base_seed": seed,
+        **store_attrs("mp1bench.data.demos", suite, info, points, seed),
         "seeds": kept_seeds,
         "attempted_seeds": tried,
         "success": [True] * n,
         "success_steps": success_steps,
         "min_success_steps": MIN_SUCCESS_STEPS,
-        "success_rule": info.success_rule,
-        "points": points,
-        "episode_length": info.episode_length,
-        "camera": info.camera,
-        "camera_pos": info.extra.get("camera_pos"),
-        "crop_min": list(info.crop_min),
-        "crop_max": list(info.crop_max),
         "seed_scheme": "demo seeds 2*(seed*100000+attempt) (even); eval seeds odd",
     }
     return write_store(path, episodes, attrs)

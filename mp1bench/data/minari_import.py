@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from mp1bench.data.demos import GENERATOR_VERSION, _versions, demo_path
+from mp1bench.data.demos import demo_path, store_attrs
 from mp1bench.data.store import write_store
 from mp1bench.errors import UserError
 
@@ -150,20 +150,9 @@ def import_minari(
             env.close()
         dataset_id = str(h5.attrs.get("dataset_id", Path(dataset_dir).name))
     attrs = {
-        "generator": "mp1bench.data.minari_import",
-        "generator_version": GENERATOR_VERSION,
-        "env_versions": _versions(),
-        "suite": suite.name,
-        "task": info.name,
-        "base_seed": seed,
+        **store_attrs("mp1bench.data.minari_import", suite, info, points, seed),
         "source": {"format": "minari", "dataset_id": dataset_id, "path": str(file)},
         "source_episodes": names,
         "success": success,
-        "points": points,
-        "episode_length": info.episode_length,
-        "camera": info.camera,
-        "camera_pos": info.extra.get("camera_pos"),
-        "crop_min": list(info.crop_min),
-        "crop_max": list(info.crop_max),
     }
     return write_store(path, episodes, attrs)

@@ -55,3 +55,68 @@ class TaskSuite(Protocol):
     def expert(self, task: str) -> Expert:
         """Return the expert used to generate demos for `task`."""
         ...
+
+
+class PointCloudEnv:
+    """Shared episode bookkeeping and observation of the suites' point-cloud envs.
+
+    A subclass sets `task_info`, `num_points`, `episode_length`, `crop_min`, `crop_max`,
+    `_camera` (a DepthCamera) and `steps`, and implements `_sim_data()` (the MuJoCo data to
+    render), `_agent_pos()`, `_clip(action)` and `_raw_step(action)` (the wrapped env's
+    5-tuple). `step` then counts steps, keeps the raw state in `last_state`, makes
+    info["success"] a bool and truncates at the episode length.
+    """
+
+    task_info: TaskInfo
+    num_points: int
+    episode_length: int
+    crop_min: np.ndarray
+    crop_max: np.ndarray
+    steps: int
+    last_state: np.ndarray
+
+    def _sim_data(self) -> Any:
+        raise NotImplementedError
+
+    def _agent_pos(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _clip(self, action: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _raw_step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        raise NotImplementedError
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+        from mp1bench.errors import UserError
+
+        data = self._sim_data()
+        camera = self._camera
+        depth = camera.render(data)
+        pos, mat = camera.pose(data)
+        points = crop(depth_to_points(depth, camera.fovy, pos, mat), self.crop_min, self.crop_max)
+        if len(points) == 0:
+            raise UserError(f"the crop box of {self.task_info.name!r} holds no points")
+        cloud = farthest_point_sample(points, self.num_points, seed=None)
+        return {
+            "point_cloud": cloud.astype(np.float32),
+            "agent_pos": np.asarray(self._agent_pos(), dtype=np.float32),
+        }
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Apply `action` (clipped to the env's range); truncated is True at the episode length."""
+        from mp1bench.errors import UserError
+
+        if self.steps >= self.episode_length:
+            raise UserError("step() called after the episode ended; call reset() first")
+        act = self._clip(np.asarray(action, dtype=np.float32).reshape(-1))
+        state, reward, terminated, truncated, info = self._raw_step(act)
+        self.steps += 1
+        self.last_state = np.asarray(state, dtype=np.float64)
+        info = dict(info)
+        info["success"] = bool(info.get("success", False))
+        truncated = bool(truncated) or self.steps >= self.episode_length
+        return self._observe(), float(reward), bool(terminated), truncated, info

@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/train_step.py
 	$(PY) benchmarks/latency.py
 	$(PY) benchmarks/obs_pipeline.py
+	$(PY) benchmarks/fast_path.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from mp1bench.envs.base import PointCloudEnv, TaskInfo
-from mp1bench.envs.render import DepthCamera, import_mujoco, select_gl_backend
+from mp1bench.envs.render import import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
 from mp1bench.registry import unknown_name_message
 
@@ -75,28 +75,16 @@ class AdroitPointCloudEnv(PointCloudEnv):
 
     def __init__(self, info: TaskInfo, seed: int, num_points: int) -> None:
         import_mujoco()
-        if num_points < 1:
-            raise UserError(f"num_points must be >= 1, got {num_points}")
-        self.task_info = info
-        self.num_points = int(num_points)
-        self.episode_length = int(info.episode_length)
-        self.crop_min = np.asarray(info.crop_min, dtype=np.float32)
-        self.crop_max = np.asarray(info.crop_max, dtype=np.float32)
+        num_points = self.check_points(num_points)
         lo, hi = info.extra["agent_pos_qpos"]
         self._agent_slice = slice(int(lo), int(hi))
         self.raw = _make_raw_env(info.extra["env_id"])
         self.model, self.data = self.raw.model, self.raw.data
         self.action_space = self.raw.action_space
-        self._camera = DepthCamera(
-            self.model,
-            info.camera,
-            int(info.extra.get("image_height", 128)),
-            int(info.extra.get("image_width", 128)),
-        )
+        self._init_observation(info, num_points, self.model)
         self._seeds = np.random.default_rng(int(seed))
         self.episode_seed = int(seed)
         self.episode_id = 0
-        self.steps = 0
         self.last_state: np.ndarray = np.zeros(0)
 
     def _sim_data(self) -> Any:

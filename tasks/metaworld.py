@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from mp1bench.envs.base import PointCloudEnv, TaskInfo
-from mp1bench.envs.render import DepthCamera, import_mujoco, select_gl_backend
+from mp1bench.envs.render import import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
 from mp1bench.registry import unknown_name_message
 
@@ -63,17 +63,11 @@ class MetaWorldPointCloudEnv(PointCloudEnv):
         mujoco = import_mujoco()
         from metaworld.env_dict import ALL_V3_ENVIRONMENTS_GOAL_OBSERVABLE
 
-        if num_points < 1:
-            raise UserError(f"num_points must be >= 1, got {num_points}")
-        self.task_info = info
-        self.num_points = int(num_points)
-        self.episode_length = int(info.episode_length)
-        self.crop_min = np.asarray(info.crop_min, dtype=np.float32)
-        self.crop_max = np.asarray(info.crop_max, dtype=np.float32)
+        num_points = self.check_points(num_points)
         mw = ALL_V3_ENVIRONMENTS_GOAL_OBSERVABLE[info.extra["env_id"]](seed=int(seed))
         mw._freeze_rand_vec = False  # a new object/goal placement on every reset ...
         mw.seeded_rand_vec = True  # ... drawn from mw.np_random, not the global numpy state
-        mw.max_path_length = self.episode_length
+        mw.max_path_length = int(info.episode_length)
         self.unwrapped_mw = mw
         self.action_space = mw.action_space
         model = mw.model
@@ -84,14 +78,8 @@ class MetaWorldPointCloudEnv(PointCloudEnv):
         model.vis.map.znear = float(extra.get("znear", model.vis.map.znear))
         model.vis.map.zfar = float(extra.get("zfar", model.vis.map.zfar))
         mujoco.mj_forward(model, mw.data)
-        self._camera = DepthCamera(
-            model,
-            info.camera,
-            int(extra.get("image_height", 128)),
-            int(extra.get("image_width", 128)),
-        )
+        self._init_observation(info, num_points, model)
         self.last_state: np.ndarray = np.zeros(39)
-        self.steps = 0
 
     def _sim_data(self) -> Any:
         return self.unwrapped_mw.data

@@ -7,6 +7,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+from mp1bench.errors import UserError
+
 
 @dataclass(frozen=True)
 class TaskInfo:
@@ -60,11 +63,11 @@ class TaskSuite(Protocol):
 class PointCloudEnv:
     """Shared episode bookkeeping and observation of the suites' point-cloud envs.
 
-    A subclass sets `task_info`, `num_points`, `episode_length`, `crop_min`, `crop_max`,
-    `_camera` (a DepthCamera) and `steps`, and implements `_sim_data()` (the MuJoCo data to
-    render), `_agent_pos()`, `_clip(action)` and `_raw_step(action)` (the wrapped env's
-    5-tuple). `step` then counts steps, keeps the raw state in `last_state`, makes
-    info["success"] a bool and truncates at the episode length.
+    A subclass calls `check_points` and `_init_observation(info, num_points, model)` in its
+    constructor and implements `_sim_data()` (the MuJoCo data to render), `_agent_pos()`,
+    `_clip(action)` and `_raw_step(action)` (the wrapped env's 5-tuple). `step` then counts
+    steps, keeps the raw state in `last_state`, makes info["success"] a bool and truncates at
+    the episode length.
     """
 
     task_info: TaskInfo
@@ -74,6 +77,32 @@ class PointCloudEnv:
     crop_max: np.ndarray
     steps: int
     last_state: np.ndarray
+
+    @staticmethod
+    def check_points(num_points: int) -> int:
+        """Return `num_points` as an int (raises UserError if below 1); call it before building
+        the simulator, so that bad input leaves nothing open."""
+        if num_points < 1:
+            raise UserError(f"num_points must be >= 1, got {num_points}")
+        return int(num_points)
+
+    def _init_observation(self, info: TaskInfo, num_points: int, model: Any) -> None:
+        """Set the task row, point count, episode length and crop box, and open the depth
+        camera `info.camera` of `model`."""
+        from mp1bench.envs.render import DepthCamera
+
+        self.task_info = info
+        self.num_points = int(num_points)
+        self.episode_length = int(info.episode_length)
+        self.crop_min = np.asarray(info.crop_min, dtype=np.float32)
+        self.crop_max = np.asarray(info.crop_max, dtype=np.float32)
+        self.steps = 0
+        self._camera = DepthCamera(
+            model,
+            info.camera,
+            int(info.extra.get("image_height", 128)),
+            int(info.extra.get("image_width", 128)),
+        )
 
     def _sim_data(self) -> Any:
         raise NotImplementedError
@@ -88,9 +117,6 @@ class PointCloudEnv:
         raise NotImplementedError
 
     def _observe(self) -> dict[str, np.ndarray]:
-        from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
-        from mp1bench.errors import UserError
-
         data = self._sim_data()
         camera = self._camera
         depth = camera.render(data)
@@ -108,8 +134,6 @@ class PointCloudEnv:
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Apply `action` (clipped to the env's range); truncated is True at the episode length."""
-        from mp1bench.errors import UserError
-
         if self.steps >= self.episode_length:
             raise UserError("step() called after the episode ended; call reset() first")
         act = self._clip(np.asarray(action, dtype=np.float32).reshape(-1))

@@ -29,9 +29,12 @@ class DP3Config(UnetPolicyConfig):
     ddim_steps: int = field(default=10, metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         check_range("policy", "num_train_timesteps", self.num_train_timesteps, 2, 10000)
         check_choice(
-            "policy", "beta_schedule", self.beta_schedule,
+            "policy",
+            "beta_schedule",
+            self.beta_schedule,
             ("squaredcos_cap_v2", "linear", "scaled_linear"),
         )
         check_choice("policy", "prediction_type", self.prediction_type, ("sample", "epsilon"))

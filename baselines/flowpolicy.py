@@ -1,8 +1,16 @@
-"""FlowPolicy: consistency flow matching over action sequences, sampled with one Euler step."""
+"""FlowPolicy: consistency flow matching over action sequences, sampled with one Euler step.
+
+The defaults are the released code's (zql-kk/FlowPolicy, `policy/flowpolicy.py`): t = 1 is
+data and t = 0 noise; t ~ U[eps, 1], r = min(t + delta, 1); the loss compares the segment-end
+estimates f_t and f_r of both branches, with gradients through both, plus alpha times a
+velocity term masked to (t < 1) and (segment_end - t > 1.01 delta) and averaged over every
+element; the net sees 99 t; sampling takes N Euler steps of dt = 1/N from t = eps.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import torch
 
@@ -12,31 +20,34 @@ from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
 
 @dataclass(frozen=True)
 class FlowPolicyConfig(UnetPolicyConfig):
-    """FlowPolicy's hyper-parameters; defaults are the paper's (t = 1 is data, t = 0 noise)."""
+    """FlowPolicy's hyper-parameters; defaults are the released code's."""
 
-    # The U-Net's sinusoidal embedding spans periods of 1 to 10^4 time units and DP3 feeds it
-    # integer steps 0..99; times in [0, 1] unscaled would leave most frequencies flat, so times
-    # are scaled to [0, 100] as DP3's steps are (MP1 uses the same scale).
-    time_scale: float = 100.0
+    time_scale: float = 99.0  # the release feeds the U-Net 99 t
     num_segments: int = 2
-    eps: float = 1e-2  # t ~ U[eps, 1]
+    eps: float = 1e-2  # t ~ U[eps, 1]; sampling starts at t = eps
     delta: float = 1e-2  # r = min(t + delta, 1)
     alpha: float = 1e-5  # weight of the velocity-consistency term
-    nfe: int = field(default=1, metadata=INFERENCE_ONLY)  # equal Euler steps from t=0 to t=1
+    boundary: float = 1.0  # f_r is the exact segment end where r >= boundary (release: 1)
+    r_branch_grad: bool = True  # False: the r branch is a stop-gradient target (not the release)
+    nfe: int = field(default=1, metadata=INFERENCE_ONLY)  # Euler steps of 1/nfe from t = eps
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         check_range("policy", "num_segments", self.num_segments, 1, 1000)
         check_range("policy", "eps", self.eps, 0.0, 1.0)
         check_range("policy", "delta", self.delta, 0.0, 1.0)
         check_range("policy", "alpha", self.alpha, 0.0, float("inf"))
+        check_range("policy", "boundary", self.boundary, 0.0, 1.0)
         check_range("policy", "nfe", self.nfe, 1, 1000)
 
 
 class FlowPolicyPolicy(UnetPolicy):
-    """FlowPolicy on the shared encoder and U-Net; the r-branch of the loss is the target."""
+    """FlowPolicy on the shared encoder and U-Net."""
 
     name = "flowpolicy"
     config_class = FlowPolicyConfig
+    version = 2  # 2: the released loss (both branches' gradients, masked v term), 99 t, eps start
+    train_defaults = MappingProxyType({"pad_after": 3})  # the release's n_action_steps: 4
 
     @property
     def nfe(self) -> int:
@@ -48,31 +59,47 @@ class FlowPolicyPolicy(UnetPolicy):
         edges = torch.linspace(0.0, 1.0, k + 1, device=t.device, dtype=t.dtype)
         return edges[torch.searchsorted(edges, t.contiguous(), side="left").clamp(1, k)]
 
-    def loss(self, action: torch.Tensor, cond: torch.Tensor) -> tuple[torch.Tensor, dict]:
+    def loss(
+        self,
+        action: torch.Tensor,
+        cond: torch.Tensor,
+        x0: torch.Tensor | None = None,
+        t: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, dict]:
+        """Return (loss, logs); `x0` (noise) and `t` are drawn unless given (tests inject them)."""
         cfg = self.config
         b = action.shape[0]
         bcast = (-1, *([1] * (action.dim() - 1)))
-        x0 = torch.randn_like(action)
-        t = cfg.eps + (1.0 - cfg.eps) * torch.rand(b, device=action.device, dtype=action.dtype)
+        if x0 is None:
+            x0 = torch.randn_like(action)
+        if t is None:
+            t = cfg.eps + (1.0 - cfg.eps) * torch.rand(b, device=action.device, dtype=action.dtype)
         r = (t + cfg.delta).clamp(max=1.0)
-        end = self.segment_end(t).reshape(bcast)
-        tb, rb = t.reshape(bcast), r.reshape(bcast)
+        end = self.segment_end(t)
+        tb, rb, eb = t.reshape(bcast), r.reshape(bcast), end.reshape(bcast)
         x_t = tb * action + (1 - tb) * x0
         x_r = rb * action + (1 - rb) * x0
+        x_end = eb * action + (1 - eb) * x0
         v_t = self.net(x_t, t, cond)
-        with torch.no_grad():
+        with torch.set_grad_enabled(cfg.r_branch_grad and torch.is_grad_enabled()):
             v_r = self.net(x_r, r, cond)
-            f_r = x_r + (end - rb) * v_r
-        f_t = x_t + (end - tb) * v_t
-        loss_f = (f_t - f_r).pow(2).mean()
-        loss_v = (v_t - v_r).pow(2).mean()
-        loss = loss_f + cfg.alpha * loss_v
-        return loss, {"loss": loss.item(), "loss_f": loss_f.item(), "loss_v": loss_v.item()}
+        f_t = x_t + (eb - tb) * v_t
+        f_r = torch.where(rb < cfg.boundary, x_r + (eb - rb) * v_r, x_end)
+        loss_f = (f_t - f_r).pow(2).flatten(1).mean(1)
+        keep = (t < cfg.boundary) & (end - t > 1.01 * cfg.delta)
+        loss_v = ((v_t - v_r).pow(2) * keep.reshape(bcast)).flatten(1).mean(1)
+        loss = (loss_f + cfg.alpha * loss_v).mean()
+        return loss, {
+            "loss": loss.item(),
+            "loss_f": loss_f.mean().item(),
+            "loss_v": loss_v.mean().item(),
+        }
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        cfg = self.config
         x = noise
-        n = self.config.nfe
+        n = cfg.nfe
         ones = torch.ones(x.shape[0], device=x.device, dtype=x.dtype)
         for k in range(n):
-            x = x + self.net(x, ones * (k / n), cond) / n
+            x = x + self.net(x, ones * (k / n * (1 - cfg.eps) + cfg.eps), cond) / n
         return x

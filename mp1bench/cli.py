@@ -39,12 +39,42 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
-    from mp1bench import registry
-    from mp1bench.config import apply_overrides, to_dict
+    from mp1bench.config import to_dict
+    from mp1bench.profiles import resolve
 
-    cls = registry.get_policy_class(args.method)
-    cfg = apply_overrides(cls.config_class(), args.overrides, what=f"policy {args.method}")
-    print(json.dumps(to_dict(cfg), indent=2, sort_keys=True))
+    task = args.task
+    if task is None:  # any task: the settings shown differ only by suite section
+        from mp1bench.registry import all_suites
+
+        suite = next(iter(all_suites().values()))
+        task = suite.task_names()[0]
+    spec, pcfg, tcfg, prof = resolve(args.method, task, 0, args.profile, args.overrides)
+    if args.json:
+        out = {
+            "profile": prof.name,
+            "task": spec.task,
+            "run_id_seed0": spec.run_id,
+            "versions": dict(spec.versions),
+            "train": to_dict(tcfg),
+            "policy": to_dict(pcfg),
+            "task_settings": dict(spec.task_settings),
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"# {args.method} on {spec.task}, profile {prof.name}: {prof.description}")
+    for line in prof.deviations:
+        print(f"#   differs from the paper's text: {line}")
+    print(f"# run id at seed 0: {spec.run_id}")
+    sections = {
+        "versions": dict(spec.versions),
+        "train": to_dict(tcfg),
+        "policy": to_dict(pcfg),
+        "task_settings": dict(spec.task_settings),
+    }
+    for section, values in sections.items():
+        print(f"\n[{section}]")
+        for key, value in values.items():
+            print(f"{key} = {json.dumps(value)}")
     return 0
 
 
@@ -92,7 +122,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     )
     print(
         f"{spec.method} on {spec.task} seed {spec.seed} [{prof.name} profile"
-        f"{'' if prof.is_paper else ', reduced: not comparable to the paper'}]: "
+        f"{', reduced: not comparable to the paper' if prof.reduced else ''}]: "
         f"top-5 success {summary['top5_mean']:.3f}, final {summary['final']:.3f}; "
         f"per-epoch success {rates}; {summary['infer_ms_median']:.1f} ms per action chunk; "
         f"{summary['wall_s']:.0f} s"
@@ -262,9 +292,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--table1", action="store_true", help="only the paper's Table 1 tasks")
     p.set_defaults(func=_cmd_list)
 
-    p = sub.add_parser("config", help="print a policy's config after key=value overrides")
+    p = sub.add_parser(
+        "config",
+        help="print the train and policy settings a run would use",
+        description="Print the resolved train and policy settings, versions and task settings "
+        "of METHOD on TASK under PROFILE, after key=value overrides. "
+        "Example: mp1bench config mp1 --profile released --task door-open",
+    )
     p.add_argument("method")
     p.add_argument("overrides", nargs="*", metavar="key=value")
+    p.add_argument("--profile", default="cpu", help="profile name or TOML path (default: cpu)")
+    p.add_argument("--task", help="task (its suite's profile section applies; default: the first)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of TOML-like lines")
     p.set_defaults(func=_cmd_config)
 
     p = sub.add_parser("train", help="train and evaluate one method on one task")

@@ -20,6 +20,11 @@ from mp1bench.errors import UserError
 
 T = TypeVar("T")
 
+TRAIN_VERSION = 2
+"""Version of the shared training and evaluation code, part of every run id. History:
+1: first landing; 2: the released EMA warm-up (decay 0 for updates 0 and 1, then 1 - k^-0.75),
+the released normaliser on near-constant dimensions (shifted by the minimum)."""
+
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""
 
@@ -156,9 +161,19 @@ class TrainConfig:
     num_points: int = 512
     horizon: int = 4
     n_obs_steps: int = 2
-    n_action_steps: int = 3
+    n_action_steps: int = 3  # actions executed per chunk
+    # windows run past an episode's end by pad_after steps (edge-padded); -1: n_action_steps - 1
+    # as DP3 (MP1's and FlowPolicy's releases set 3 through their train_defaults)
+    pad_after: int = -1
+    val_ratio: float = 0.0  # share of demo episodes held out of training (DP3: at least one)
     eval_every: int = 200
+    eval_last: bool = True  # also evaluate the last epoch when it is not a multiple of eval_every
     eval_episodes: int = 20
+    episode_length: int = 0  # evaluation episode length; 0: the task's own (catalogue)
+    # "task": the task's rule on every step; "released": the released runners' view, which sees
+    # only the last n_obs_steps steps of each chunk ("any" tasks: success if any chunk's tail
+    # has one; "final" tasks: the mean over the last chunk's tail, so 0, 0.5 or 1)
+    success_rule: str = "task"
     ckpt_every: int = 50
     num_threads: int = 0  # 0 leaves torch's default
     device: str = field(default="auto", metadata=INFERENCE_ONLY)
@@ -177,16 +192,32 @@ class TrainConfig:
                 f"train.n_action_steps={self.n_action_steps} does not fit: executed actions start"
                 f" at n_obs_steps-1={self.n_obs_steps - 1} of horizon {self.horizon}"
             )
+        if not -1 <= self.pad_after < self.horizon:
+            raise UserError(f"train.pad_after={self.pad_after} must lie in [-1, horizon - 1]")
+        check_range("train", "val_ratio", self.val_ratio, 0.0, 0.99)
+        check_range("train", "episode_length", self.episode_length, 0, 10**6)
+        check_choice("train", "success_rule", self.success_rule, ("task", "released"))
         check_choice("train", "device", self.device, ("auto", "cpu", "cuda"))
         check_choice(
             "train", "inference_path", self.inference_path, ("plain", "fast", "compile", "graph")
         )
         check_choice("train", "logger", self.logger, ("none", "tensorboard", "wandb"))
 
+    @property
+    def pad_after_steps(self) -> int:
+        """Return the sampler's pad_after (resolving -1 to n_action_steps - 1)."""
+        return self.n_action_steps - 1 if self.pad_after < 0 else self.pad_after
+
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything that defines one run; its canonical JSON hashes to the run's folder name."""
+    """Everything that defines one run; its canonical JSON hashes to the run's folder name.
+
+    `versions` holds the code versions its numbers depend on (the method's, the suite's, the
+    training loop's), `task_settings` the task's catalogue row as observed (camera, crop box,
+    agent_pos definition, episode length, success rule, ...): a changed camera or a bumped
+    method version gives a new run id, so old runs are never resumed as new ones.
+    """
 
     method: str
     task: str
@@ -194,6 +225,8 @@ class RunSpec:
     profile: str
     policy: Mapping[str, Any]
     train: Mapping[str, Any]
+    versions: Mapping[str, int] = field(default_factory=dict)
+    task_settings: Mapping[str, Any] = field(default_factory=dict)
 
     def canonical(self) -> str:
         """Return the canonical JSON of the spec."""
@@ -206,7 +239,14 @@ class RunSpec:
 
 
 def make_spec(
-    method: str, task: str, seed: int, profile: str, policy_cfg: Any, train_cfg: TrainConfig
+    method: str,
+    task: str,
+    seed: int,
+    profile: str,
+    policy_cfg: Any,
+    train_cfg: TrainConfig,
+    versions: Mapping[str, int] | None = None,
+    task_settings: Mapping[str, Any] | None = None,
 ) -> RunSpec:
     """Return the RunSpec of resolved configs, leaving inference-only fields out of its hash."""
     return RunSpec(
@@ -216,4 +256,6 @@ def make_spec(
         profile=profile,
         policy=training_dict(policy_cfg),
         train=training_dict(train_cfg),
+        versions=dict(versions or {}),
+        task_settings=to_dict(dict(task_settings or {})),
     )

@@ -19,7 +19,7 @@ ActFn = Callable[[dict[str, torch.Tensor]], torch.Tensor]
 class EvalResult:
     """Outcome of an evaluation: one entry per episode, and per-call inference times."""
 
-    success: list[bool] = field(default_factory=list)
+    success: list[bool | float] = field(default_factory=list)  # a float: a released-rule mean
     reward: list[float] = field(default_factory=list)
     infer_ms: list[float] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
@@ -33,7 +33,7 @@ class EvalResult:
         """Return the JSON-able summary stored in evals.jsonl."""
         ms = np.asarray(self.infer_ms[1:] or self.infer_ms)  # the first call warms up
         return {
-            "success": [bool(s) for s in self.success],
+            "success": [s if isinstance(s, bool) else float(s) for s in self.success],
             "success_rate": self.success_rate,
             "seeds": list(self.seeds),
             "mean_reward": float(np.mean(self.reward)) if self.reward else float("nan"),
@@ -68,12 +68,16 @@ def rollout(
     max_steps: int | None = None,
     progress: bool = False,
     desc: str = "eval",
+    tail: int | None = None,
 ) -> EvalResult:
     """Run one episode per seed and return what happened.
 
     `act(obs_window)` maps {key: (1, To, ...)} tensors to actions (1, n, Da) that are executed
     in order (an action chunk). Success is "any" (success at any step) or "final" (at the last
-    step). Inference is timed around `act` with CUDA synchronisation.
+    step). With `tail` (the released runners' view, tail = n_obs_steps) only the last `tail`
+    steps before each policy call and the episode's end are looked at: "any" is a success in
+    any such tail, "final" the mean over the episode's last tail (a float). Inference is timed
+    around `act` with CUDA synchronisation.
     """
     device = torch.device(device)
     result = EvalResult()
@@ -81,6 +85,7 @@ def rollout(
         obs, info = env.reset(seed=int(seed))
         history: deque = deque([obs] * n_obs_steps, maxlen=n_obs_steps)
         total, ever, last, steps, done = 0.0, False, False, 0, False
+        recent: deque = deque(maxlen=tail or 1)
         limit = max_steps or getattr(env, "episode_length", 10**9)
         while not done and steps < limit:
             _sync(device)
@@ -93,12 +98,18 @@ def rollout(
                 history.append(obs)
                 total += float(reward)
                 last = bool(info.get("success", False))
-                ever = ever or last
+                recent.append(last)
+                ever = ever or (last and tail is None)
                 steps += 1
                 done = terminated or truncated or steps >= limit
                 if done:
                     break
-        result.success.append(ever if success_rule == "any" else last)
+            if tail is not None:  # what the released MultiStepWrapper hands its runner
+                ever = ever or any(recent)
+        if tail is not None and success_rule != "any":
+            result.success.append(float(np.mean(recent)) if recent else 0.0)
+        else:
+            result.success.append(ever if success_rule == "any" else last)
         result.reward.append(total)
         result.seeds.append(int(seed))
     return result

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import torch
@@ -30,11 +32,17 @@ class Policy(nn.Module, ABC):
     """A trainable, sampleable point-cloud policy.
 
     Subclasses set `name` and `config_class` (a frozen dataclass of hyper-parameters) and are
-    registered under the `mp1bench.policies` entry-point group.
+    registered under the `mp1bench.policies` entry-point group. `version` is part of every run
+    id: bump it whenever a change to the method's code changes its numbers, so that old runs are
+    not resumed or reported as the new method's. `train_defaults` are the method's own training
+    settings (TrainConfig keys, e.g. the released code's sampler `pad_after`), applied above
+    TrainConfig's defaults and below any profile or override.
     """
 
     name: ClassVar[str]
     config_class: ClassVar[type]
+    version: ClassVar[int] = 1
+    train_defaults: ClassVar[Mapping[str, Any]] = MappingProxyType({})
 
     def __init__(self, config: Any, shapes: Shapes) -> None:
         super().__init__()

@@ -40,13 +40,16 @@ class Preempted(RuntimeError):
 
 
 def eval_epochs(cfg: TrainConfig) -> list[int]:
-    """Return the epochs evaluated: 0, eval_every, 2 eval_every, ..., and the last one.
+    """Return the epochs evaluated: 0, eval_every, 2 eval_every, ..., and with `eval_last`
+    the last one too.
 
-    Epoch indices run from 0 to `cfg.epochs` inclusive (the released code's 1005-epoch stop
-    evaluates 0, 200, ..., 1000: six evaluations at paper scale).
+    Epoch indices run from 0 to `cfg.epochs` inclusive: epochs=1000 evaluates 0, 200, ...,
+    1000 (six evaluations at paper scale); the released code's loop (epochs=1004, eval_last
+    off) evaluates the same six epochs and trains four more.
     """
     every = max(1, cfg.eval_every)
-    return sorted(set(range(0, cfg.epochs + 1, every)) | {cfg.epochs})
+    epochs = set(range(0, cfg.epochs + 1, every))
+    return sorted(epochs | {cfg.epochs} if cfg.eval_last else epochs)
 
 
 def choose_device(name: str) -> torch.device:
@@ -108,6 +111,24 @@ def _where() -> dict[str, Any]:
     if torch.cuda.is_available():
         info["gpu"] = torch.cuda.get_device_name()
     return info
+
+
+def build_dataset(store: Any, cfg: TrainConfig) -> tuple[Any, MinMaxNormalizer]:
+    """Return (training windows, normaliser) of a demo store: the windows of the episodes left
+    after the `val_ratio` split (DP3's seeded split), padded `pad_after` steps past each end;
+    the normaliser fit on every episode, held-out ones included (as DP3's and MP1's release)."""
+    from mp1bench.data.sampler import WindowDataset, fit_arrays, split_episodes
+
+    train_episodes, _ = split_episodes(store.n_episodes, cfg.val_ratio)
+    dataset = WindowDataset(
+        store,
+        cfg.horizon,
+        cfg.n_obs_steps,
+        cfg.n_action_steps,
+        episodes=train_episodes,
+        pad_after=cfg.pad_after_steps,
+    )
+    return dataset, MinMaxNormalizer.fit(fit_arrays(store))
 
 
 class Trainer:
@@ -181,7 +202,7 @@ class Trainer:
             torch.load(final, map_location=self.device, weights_only=True)["ema"]
         )
         seeds = self._seeds(episodes)
-        env = self.suite.make_env(self.spec.task, seeds[0], self.cfg.num_points)
+        env = self._make_env(seeds[0])
         try:
             return self._evaluate(policy, env, seeds)
         finally:
@@ -197,7 +218,6 @@ class Trainer:
 
     def _setup(self):
         from mp1bench.data.demos import generate_demos
-        from mp1bench.data.sampler import WindowDataset, fit_arrays
         from mp1bench.data.store import read_store
 
         cfg, spec = self.cfg, self.spec
@@ -208,7 +228,7 @@ class Trainer:
             spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
         )
         store = read_store(store_path)
-        self.dataset = WindowDataset(store, cfg.horizon, cfg.n_obs_steps, cfg.n_action_steps)
+        self.dataset, normalizer = build_dataset(store, cfg)
         shapes = Shapes(
             num_points=cfg.num_points,
             agent_pos_dim=store.arrays["agent_pos"].shape[-1],
@@ -221,7 +241,7 @@ class Trainer:
         np.random.seed(spec.seed)
         cls = registry.get_policy_class(spec.method)
         policy = cls(self.pcfg, shapes)
-        policy.set_normalizer(MinMaxNormalizer.fit(fit_arrays(store)))
+        policy.set_normalizer(normalizer)
         return policy.to(self.device)
 
     def _loader(self, epoch: int) -> torch.utils.data.DataLoader:
@@ -294,7 +314,7 @@ class Trainer:
                     evaluated = False
                     if epoch in evals and epoch not in recorded:
                         if env is None:
-                            env = self.suite.make_env(spec.task, self._seeds()[0], cfg.num_points)
+                            env = self._make_env(self._seeds()[0])
                         rec = self._evaluate(ema.model, env)
                         rec.update(
                             epoch=epoch,
@@ -333,6 +353,19 @@ class Trainer:
                 env.close()
         return self._finish(ema.model, step, time.perf_counter() - t0)
 
+    def _make_env(self, seed: int) -> Any:
+        """Return the evaluation env, `episode_length` applied when the profile sets one."""
+        env = self.suite.make_env(self.spec.task, seed, self.cfg.num_points)
+        if self.cfg.episode_length:
+            if not hasattr(env, "set_episode_length"):
+                env.close()
+                raise UserError(
+                    f"train.episode_length={self.cfg.episode_length}: the {self.suite.name} "
+                    "suite's env has no set_episode_length"
+                )
+            env.set_episode_length(self.cfg.episode_length)
+        return env
+
     def _seeds(self, episodes: range | None = None) -> list[int]:
         from mp1bench.data.demos import eval_seed
 
@@ -362,6 +395,7 @@ class Trainer:
                 self.info.success_rule,
                 self.device,
                 progress=self.progress,
+                tail=self.cfg.n_obs_steps if self.cfg.success_rule == "released" else None,
             )
         finally:
             if path != "plain":

@@ -279,6 +279,7 @@ class AdroitSuite:
     """The `adroit` entry of the `mp1bench.tasks` group."""
 
     name = "adroit"
+    version = 1
 
     @property
     def aliases(self) -> dict[str, str]:

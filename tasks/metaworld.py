@@ -81,6 +81,11 @@ class MetaWorldPointCloudEnv(PointCloudEnv):
         self._init_observation(info, num_points, model)
         self.last_state: np.ndarray = np.zeros(39)
 
+    def set_episode_length(self, length: int) -> None:
+        """Make episodes `length` steps long (metaworld's own limit follows)."""
+        super().set_episode_length(length)
+        self.unwrapped_mw.max_path_length = int(length)
+
     def _sim_data(self) -> Any:
         return self.unwrapped_mw.data
 
@@ -88,7 +93,7 @@ class MetaWorldPointCloudEnv(PointCloudEnv):
         data = self.unwrapped_mw.data
         return np.concatenate(
             [
-                self.unwrapped_mw.tcp_center,
+                self.unwrapped_mw.get_endeff_pos(),  # the hand body, as DP3's robot state
                 data.site("rightEndEffector").xpos,
                 data.site("leftEndEffector").xpos,
             ]
@@ -137,6 +142,7 @@ class MetaWorldSuite:
     """The `metaworld` entry of the `mp1bench.tasks` group."""
 
     name = "metaworld"
+    version = 2  # 2: agent_pos[0:3] is the hand body (get_endeff_pos), not tcp_center
 
     def task_names(self) -> list[str]:
         """Return the 50 Meta-World v3 task names (without the -v3 suffix)."""

@@ -27,7 +27,8 @@ from mp1bench.errors import UserError
 
 log = logging.getLogger(__name__)
 
-GENERATOR_VERSION = 1  # bump when demo generation changes what it writes
+GENERATOR_VERSION = 2  # bump when demo generation changes what it writes
+# 2: stores carry the suite version and the task settings, checked whenever a store is opened
 ATTEMPTS_PER_SEED = 100_000
 MIN_SUCCESS_STEPS = 5  # an episode is kept if info["success"] holds on at least this many steps
 # ... and, for tasks whose success_rule is "final", only if it also holds on the last step
@@ -87,7 +88,27 @@ def store_attrs(generator: str, suite: Any, info: Any, points: int, seed: int) -
         "camera_pos": info.extra.get("camera_pos"),
         "crop_min": list(info.crop_min),
         "crop_max": list(info.crop_max),
+        "suite_version": int(getattr(suite, "version", 1)),
+        "task_settings": info.settings(),
     }
+
+
+def stale_reason(attrs: dict[str, Any], suite: Any, info: Any) -> str | None:
+    """Return why a demo store with attributes `attrs` no longer matches what the generator,
+    the suite and the task's settings would write today, or None if it still does."""
+    now = {
+        "generator_version": GENERATOR_VERSION,
+        "suite_version": int(getattr(suite, "version", 1)),
+        "task_settings": info.settings(),
+    }
+    for key, value in now.items():
+        if attrs.get(key) != value:
+            if key == "task_settings" and isinstance(attrs.get(key), dict):
+                old = attrs[key]
+                diff = sorted(k for k in set(old) | set(value) if old.get(k) != value.get(k))
+                return f"its task settings differ in {', '.join(diff)}"
+            return f"it has {key} {attrs.get(key)!r}, the current one is {value!r}"
+    return None
 
 
 def record_episode(
@@ -147,6 +168,15 @@ def generate_demos(
         return _generate_locked(suite, info, task, path, n, points, seed, progress)
 
 
+def _remove_store(path: Path) -> None:
+    """Delete a stale store: renamed aside first, so a crash never leaves half of one."""
+    import shutil
+
+    aside = path.with_name(f".stale-{os.getpid()}-{path.name}")
+    os.replace(path, aside)
+    shutil.rmtree(aside)
+
+
 @contextmanager
 def _exclusive(lock_path: Path) -> Iterator[None]:
     fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -167,8 +197,14 @@ def _generate_locked(
             raise UserError(f"{exc}; delete it to regenerate the demos") from exc
         if store.n_episodes != n:
             raise UserError(f"demo store {path} holds {store.n_episodes} episodes, expected {n}")
-        log.info("reusing demos %s", path)
-        return path
+        reason = stale_reason(store.attrs, suite, info)
+        if reason is None:
+            log.info("reusing demos %s", path)
+            return path
+        if store.attrs.get("generator") != "mp1bench.data.demos":  # an import: not ours to redo
+            raise UserError(f"demo store {path} is stale ({reason}); import it again")
+        log.warning("demo store %s is stale (%s); regenerating it", path, reason)
+        _remove_store(path)
 
     max_attempts = 3 * n + 10
     env = suite.make_env(task, demo_seed(seed, 0), points)

@@ -43,7 +43,8 @@ class WindowDataset(Dataset):
     Item: {"point_cloud": (To, N, 3), "agent_pos": (To, Ds), "action": (H, Da)} float32
     tensors, To = n_obs_steps (the window's first To frames), H = horizon. Windows are
     padded at episode edges by repeating the first/last frame, with pad_before =
-    n_obs_steps - 1 and pad_after = n_action_steps - 1 as in DP3.
+    n_obs_steps - 1 and pad_after = n_action_steps - 1 as in DP3 unless `pad_after` is given
+    (MP1's and FlowPolicy's releases pad 3 after while executing 3 actions).
     """
 
     def __init__(
@@ -53,6 +54,7 @@ class WindowDataset(Dataset):
         n_obs_steps: int,
         n_action_steps: int,
         episodes: Sequence[int] | None = None,
+        pad_after: int | None = None,
     ) -> None:
         """Index the windows (raises UserError for inconsistent sizes or unknown episodes)."""
         if not 1 <= n_obs_steps <= horizon or n_action_steps < 1:
@@ -66,7 +68,11 @@ class WindowDataset(Dataset):
         self.horizon = horizon
         self.n_obs_steps = n_obs_steps
         self.indices = window_indices(
-            store.episode_ends, horizon, n_obs_steps - 1, n_action_steps - 1, episodes
+            store.episode_ends,
+            horizon,
+            n_obs_steps - 1,
+            n_action_steps - 1 if pad_after is None else pad_after,
+            episodes,
         )
 
     def __len__(self) -> int:

@@ -29,6 +29,25 @@ class TaskInfo:
     success_rule: str  # "any" (success at any step) | "final" (goal achieved at the end)
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def settings(self) -> dict[str, Any]:
+        """Return how the task is observed and scored (every field but its name, suite and
+        Table-1 grouping): part of every run id and checked against every demo store."""
+        skip = {"name", "suite", "difficulty", "in_table1", "extra"}
+        out = {k: v for k, v in self.__dict__.items() if k not in skip}
+        out.update(self.extra)
+        return to_plain(out)
+
+
+def to_plain(value: Any) -> Any:
+    """Return `value` with tuples as lists and numpy scalars as Python numbers (JSON-able)."""
+    if isinstance(value, dict):
+        return {str(k): to_plain(v) for k, v in sorted(value.items())}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [to_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
 
 class Expert(Protocol):
     """A scripted or planning expert: maps the env's raw state to an action."""
@@ -41,6 +60,7 @@ class TaskSuite(Protocol):
     """A suite plugin registered under the `mp1bench.tasks` entry-point group."""
 
     name: str
+    version: int  # bump when the suite's code changes its observations or scoring
 
     def task_names(self) -> list[str]:
         """Return the names of every task in the suite."""
@@ -103,6 +123,10 @@ class PointCloudEnv:
             int(info.extra.get("image_height", 128)),
             int(info.extra.get("image_width", 128)),
         )
+
+    def set_episode_length(self, length: int) -> None:
+        """Make episodes `length` steps long (the `episode_length` train setting)."""
+        self.episode_length = int(length)
 
     def _sim_data(self) -> Any:
         raise NotImplementedError

@@ -1,4 +1,4 @@
-"""Exponential moving average of a model's weights with DP3's warm-up decay schedule."""
+"""Exponential moving average of a model's weights with the released code's warm-up schedule."""
 
 from __future__ import annotations
 
@@ -8,11 +8,12 @@ import torch
 from torch import nn
 
 
-def ema_decay(step: int, power: float = 0.75, max_value: float = 0.9999) -> float:
-    """Return DP3's decay at step `step`: 1 - (1 + step)^-power, capped; 0 at step 0."""
-    if step <= 0:
+def ema_decay(update: int, power: float = 0.75, max_value: float = 0.9999) -> float:
+    """Return the decay of 0-based update `update` as MP1's and DP3's EMAModel compute it:
+    0 for the first two updates (update <= 1), else min(max_value, 1 - update^-power)."""
+    if update <= 1:
         return 0.0
-    return min(max_value, max(0.0, 1.0 - (1.0 + step) ** -power))
+    return min(max_value, max(0.0, 1.0 - update**-power))
 
 
 class EMA:

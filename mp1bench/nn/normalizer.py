@@ -14,7 +14,8 @@ RANGE_EPS = 1e-4
 class MinMaxNormalizer(nn.Module):
     """Maps each key's last dimension to [-1, 1] with the per-dimension min and max it was fit on.
 
-    A dimension whose range is below 1e-4 is only centred (scale 1), as DP3 does.
+    A dimension whose range is below 1e-4 is only shifted by its minimum (scale 1, offset -min),
+    as DP3's LinearNormalizer does.
     """
 
     def __init__(self, dims: Mapping[str, int]) -> None:
@@ -35,7 +36,7 @@ class MinMaxNormalizer(nn.Module):
             span = hi - lo
             small = span < RANGE_EPS
             scale = torch.where(small, torch.ones_like(span), 2.0 / span.clamp_min(RANGE_EPS))
-            offset = torch.where(small, -(lo + hi) / 2, -1.0 - scale * lo)
+            offset = torch.where(small, -lo, -1.0 - scale * lo)
             getattr(norm, f"{key}_scale").copy_(scale)
             getattr(norm, f"{key}_offset").copy_(offset)
         return norm

@@ -52,6 +52,17 @@ class ResidualBlock(nn.Module):
         return self.block2(out) + self.skip(x)
 
 
+def time_encoder(dim: int) -> nn.Sequential:
+    """Return DP3's time encoder without its sinusoid: Linear(dim, 4 dim) -> Mish -> Linear."""
+    return nn.Sequential(nn.Linear(dim, 4 * dim), nn.Mish(), nn.Linear(4 * dim, dim))
+
+
+TIME_COMBINES = ("sum", "concat")
+"""How k > 1 times enter the condition: `sum`: each time has its own sinusoid + MLP encoder
+and the encodings are summed (MP1's release, as MeanFlow upstream); `concat`: the k sinusoids
+are concatenated and go through one MLP. With k = 1 both are DP3's single encoder."""
+
+
 class ConditionalUnet1D(nn.Module):
     """U-Net over the time axis of an action sequence, conditioned on k times and a vector.
 
@@ -71,15 +82,22 @@ class ConditionalUnet1D(nn.Module):
         n_groups: int = 8,
         blocks_per_level: int = 2,
         mid_blocks: int = 2,
+        time_combine: str = "sum",
     ) -> None:
         super().__init__()
+        if time_combine not in TIME_COMBINES:
+            raise ValueError(f"time_combine must be one of {TIME_COMBINES}, got {time_combine!r}")
         self.n_times = n_times
+        self.time_combine = "concat" if n_times == 1 else time_combine
         self.time_embed = SinusoidalEmbedding(time_embed_dim)
-        self.time_mlp = nn.Sequential(
-            nn.Linear(n_times * time_embed_dim, 4 * time_embed_dim),
-            nn.Mish(),
-            nn.Linear(4 * time_embed_dim, time_embed_dim),
-        )
+        if self.time_combine == "concat":
+            self.time_mlp = nn.Sequential(
+                nn.Linear(n_times * time_embed_dim, 4 * time_embed_dim),
+                nn.Mish(),
+                nn.Linear(4 * time_embed_dim, time_embed_dim),
+            )
+        else:
+            self.time_mlps = nn.ModuleList(time_encoder(time_embed_dim) for _ in range(n_times))
         film_dim = time_embed_dim + cond_dim
         dims = [input_dim, *down_dims]
         levels = list(zip(dims[:-1], dims[1:]))
@@ -109,6 +127,13 @@ class ConditionalUnet1D(nn.Module):
             nn.Conv1d(down_dims[0], input_dim, 1),
         )
 
+    def encode_times(self, times: torch.Tensor) -> torch.Tensor:
+        """Return the time part (B, time_embed_dim) of the FiLM condition for times (B, k)."""
+        if self.time_combine == "concat":
+            b = times.shape[0]
+            return self.time_mlp(self.time_embed(times.reshape(-1)).reshape(b, -1))
+        return sum(mlp(self.time_embed(times[:, i])) for i, mlp in enumerate(self.time_mlps))
+
     def forward(
         self,
         sample: torch.Tensor,
@@ -118,9 +143,7 @@ class ConditionalUnet1D(nn.Module):
     ) -> torch.Tensor | tuple[torch.Tensor, list[torch.Tensor]]:
         if times.dim() == 1:
             times = times[:, None]
-        b = sample.shape[0]
-        temb = self.time_embed(times.reshape(-1)).reshape(b, -1)
-        film = torch.cat([self.time_mlp(temb), cond], dim=-1)
+        film = torch.cat([self.encode_times(times), cond], dim=-1)
         x = sample.transpose(1, 2)
         skips: list[torch.Tensor] = []
         features: list[torch.Tensor] = []

@@ -9,9 +9,10 @@ from typing import ClassVar
 
 import torch
 
+from mp1bench.config import check_choice
 from mp1bench.errors import UserError
 from mp1bench.nn.encoder import ObsEncoder
-from mp1bench.nn.unet import ConditionalUnet1D
+from mp1bench.nn.unet import TIME_COMBINES, ConditionalUnet1D
 from mp1bench.policy import Batch, Policy, Shapes
 
 
@@ -28,6 +29,10 @@ class UnetPolicyConfig:
     point_dim: int = 64
     state_sizes: tuple[int, ...] = (64, 64)
     time_scale: float = 1.0  # network times are t * time_scale
+    time_combine: str = "sum"  # k > 1 times: summed per-time encoders | "concat" (one MLP)
+
+    def __post_init__(self) -> None:
+        check_choice("policy", "time_combine", self.time_combine, TIME_COMBINES)
 
 
 class UnetPolicy(Policy):
@@ -60,6 +65,7 @@ class UnetPolicy(Policy):
             n_groups=config.n_groups,
             blocks_per_level=config.blocks_per_level,
             mid_blocks=config.mid_blocks,
+            time_combine=config.time_combine,
         )
 
     def net(self, sample: torch.Tensor, times: torch.Tensor, cond: torch.Tensor, **kw):

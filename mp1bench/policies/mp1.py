@@ -6,13 +6,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import torch
 from torch import nn
 from torch.func import jvp
 
 from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
-from mp1bench.nn.dispersive import dispersive_loss
+from mp1bench.nn.dispersive import SCALES, dispersive_loss
 from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
 from mp1bench.policy import Shapes
 
@@ -21,14 +22,17 @@ UFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 @dataclass(frozen=True)
 class MP1Config(UnetPolicyConfig):
-    """MP1's hyper-parameters; defaults are the paper's, or the released code's where it is silent.
+    """MP1's hyper-parameters; defaults are the released code's (LogSSim/MP1), which produced
+    the paper's numbers. The paper's own forms, where its text differs, are options:
+    `cfg_form="learned_null"` (a null condition) and `dispersive_scale="none"` (unscaled).
 
     `share_r_equals_t` is the fraction of each batch whose interval is empty (r = t: plain flow
     matching samples); the released code calls it `flow_ratio`, and the paper's text calls its
     complement the flow ratio.
     """
 
-    time_scale: float = 100.0
+    time_scale: float = 1.0  # the released U-Net sees raw t and r in [0, 1]
+    # time_combine (UnetPolicyConfig): "sum", the released e(t) + e(r) from two encoders
     share_r_equals_t: float = 0.5
     time_mu: float = -0.4
     time_sigma: float = 1.0
@@ -41,27 +45,29 @@ class MP1Config(UnetPolicyConfig):
     dispersive: bool = True
     dispersive_weight: float = 0.5  # lambda
     dispersive_tau: float = 1.0
-    dispersive_scale: str = "batch_max"  # or "none": the paper's unscaled distances
+    # distances / batch max with its gradient (released) | batch_max_detached | none (paper)
+    dispersive_scale: str = "batch_max"
     nfe: int = field(default=1, metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         check_range("policy", "share_r_equals_t", self.share_r_equals_t, 0.0, 1.0)
         check_range("policy", "cond_drop_prob", self.cond_drop_prob, 0.0, 1.0)
         check_choice("policy", "time_input", self.time_input, ("t_r", "t_delta"))
         check_choice("policy", "cfg_form", self.cfg_form, ("released", "learned_null"))
-        check_choice("policy", "dispersive_scale", self.dispersive_scale, ("batch_max", "none"))
+        check_choice("policy", "dispersive_scale", self.dispersive_scale, SCALES)
         check_range("policy", "nfe", self.nfe, 1, 1000)
 
 
 def sample_times(
     b: int, cfg: MP1Config, device: torch.device, dtype: torch.dtype, generator=None
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Return (r, t), each (b,): two logit-normal draws, t the larger, r the smaller, and a
-    `share_r_equals_t` fraction of the batch with r set to t."""
+    """Return (r, t), each (b,): two logit-normal draws, t the larger, r the smaller, and
+    floor(share_r_equals_t * b) rows (the released code's `int(...)`) with r set to t."""
     normal = torch.randn((2, b), generator=generator, device=device, dtype=dtype)
     draws = torch.sigmoid(normal * cfg.time_sigma + cfg.time_mu)
     t, r = draws.max(0).values, draws.min(0).values
-    n_equal = int(round(cfg.share_r_equals_t * b))
+    n_equal = int(cfg.share_r_equals_t * b)
     order = torch.randperm(b, generator=generator, device=device)
     equal = torch.zeros(b, dtype=torch.bool, device=device)
     equal[order[:n_equal]] = True
@@ -106,12 +112,24 @@ class MeanFlow:
         """Return the average velocity u(z, r, t | cond)."""
         return self.net(z, self.times(r, t), cond)
 
-    def loss(self, x: torch.Tensor, cond: torch.Tensor, generator=None):
-        """Return (loss, logs) for clean normalised samples x (B, ...) under cond (B, C)."""
+    def loss(
+        self,
+        x: torch.Tensor,
+        cond: torch.Tensor,
+        generator=None,
+        e: torch.Tensor | None = None,
+        r: torch.Tensor | None = None,
+        t: torch.Tensor | None = None,
+    ):
+        """Return (loss, logs) for clean normalised samples x (B, ...) under cond (B, C).
+
+        The noise `e` and the times `r`, `t` are drawn unless given (tests inject them)."""
         cfg = self.cfg
         b = x.shape[0]
-        e = torch.randn(x.shape, generator=generator, device=x.device, dtype=x.dtype)
-        r, t = sample_times(b, cfg, x.device, x.dtype, generator)
+        if e is None:
+            e = torch.randn(x.shape, generator=generator, device=x.device, dtype=x.dtype)
+        if r is None or t is None:
+            r, t = sample_times(b, cfg, x.device, x.dtype, generator)
         bcast = (-1, *([1] * (x.dim() - 1)))
         z = (1 - t.reshape(bcast)) * x + t.reshape(bcast) * e
         v = e - x
@@ -167,6 +185,8 @@ class MP1Policy(UnetPolicy):
 
     name = "mp1"
     config_class = MP1Config
+    version = 2  # 2: released time path (raw t, r; two encoders summed), dispersive max gradient
+    train_defaults = MappingProxyType({"pad_after": 3})  # the release's n_action_steps: 4
     n_times = 2
 
     def __init__(self, config: MP1Config, shapes: Shapes) -> None:

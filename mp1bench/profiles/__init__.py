@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.config import (
+    TRAIN_VERSION,
     RunSpec,
     TrainConfig,
     apply_overrides,
@@ -23,7 +24,10 @@ HERE = Path(__file__).parent
 
 @dataclass(frozen=True)
 class Profile:
-    """A named set of train and policy settings, with the ways it deviates from the paper."""
+    """A named set of train and policy settings, with the ways it deviates from the paper's text.
+
+    `reduced` says whether its numbers are at a smaller scale than the paper's (smoke, cpu);
+    `released` deviates from the text but not in scale: it is the recipe that produced them."""
 
     name: str  # the built-in name, or the absolute path of a profile file
     description: str
@@ -32,9 +36,11 @@ class Profile:
     policy: dict[str, dict[str, Any]] = field(default_factory=dict)  # "all" or a method name
     suite: dict[str, dict[str, Any]] = field(default_factory=dict)  # suite -> {"train": {...}}
 
+    reduced: bool = True  # a smaller scale than the paper's, whose numbers are not comparable
+
     @property
     def is_paper(self) -> bool:
-        """Return True for the paper's own protocol (no deviations)."""
+        """Return True for the paper's own protocol (no deviations from its text)."""
         return not self.deviations
 
 
@@ -56,6 +62,7 @@ def load_profile(name: str) -> Profile:
         train=data.get("train", {}),
         policy=data.get("policy", {}),
         suite=data.get("suite", {}),
+        reduced=bool(data.get("reduced", bool(data.get("deviations")))),
     )
 
 
@@ -105,7 +112,9 @@ def resolve(
 ) -> tuple[RunSpec, Any, TrainConfig, Profile]:
     """Return (spec, policy config, train config, profile) for one run.
 
-    Precedence: config defaults < profile < profile's suite section < command-line overrides.
+    Precedence: config defaults < the method's `train_defaults` < profile < profile's suite
+    section < command-line overrides. The spec carries the method's, the suite's and the
+    training code's versions and the task's settings (`TaskInfo.settings`).
     Raises UserError for an unknown method, task, profile, key or value.
     """
     from mp1bench.registry import find_task, get_policy_class
@@ -117,7 +126,13 @@ def resolve(
     train_items, policy_items = split_overrides(list(overrides or []), cls)
     train = apply_overrides(train, train_items, what="train")
     pcfg = apply_overrides(pcfg, policy_items, what=f"policy {method}")
-    return make_spec(method, task, seed, prof.name, pcfg, train), pcfg, train, prof
+    versions = {
+        "method": int(getattr(cls, "version", 1)),
+        "suite": int(getattr(suite, "version", 1)),
+        "train": TRAIN_VERSION,
+    }
+    spec = make_spec(method, task, seed, prof.name, pcfg, train, versions, info.settings())
+    return spec, pcfg, train, prof
 
 
 @functools.lru_cache(maxsize=256)
@@ -128,8 +143,11 @@ def _profile_configs(method: str, suite: str, profile: str) -> tuple[Any, TrainC
 
     cls = get_policy_class(method)
     prof = load_profile(profile)
+    method_train = apply_overrides(
+        TrainConfig(), dict(getattr(cls, "train_defaults", {})), what=f"{method} train_defaults"
+    )
     train_base = {**prof.train, **prof.suite.get(suite, {}).get("train", {})}
-    train = apply_overrides(TrainConfig(), train_base, what=f"profile {prof.name} [train]")
+    train = apply_overrides(method_train, train_base, what=f"profile {prof.name} [train]")
     policy_fields = {f.name for f in dataclasses.fields(cls.config_class)}
     shared = {k: v for k, v in prof.policy.get("all", {}).items() if k in policy_fields}
     pcfg = apply_overrides(cls.config_class(), shared, what=f"profile {prof.name} [policy.all]")

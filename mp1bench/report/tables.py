@@ -41,9 +41,20 @@ def caption_of(title: str, prov: dict, extra: str = "") -> str:
         f"{_join(prov.get('seeds'))}; {prov.get('done', 0)}/{prov.get('total', 0)} runs done"
     )
     parts = [title, extra, src]
-    if any(p != "paper" for p in profiles):
+    if any(_reduced(p) for p in profiles):
         parts.append(REDUCED.capitalize())
     return ". ".join(p.rstrip(".") for p in parts if p) + "."
+
+
+def _reduced(profile: str) -> bool:
+    """Return whether a profile's numbers are at a reduced scale (unknown profiles are)."""
+    from mp1bench.errors import UserError
+    from mp1bench.profiles import load_profile
+
+    try:
+        return load_profile(str(profile)).reduced
+    except UserError:
+        return True
 
 
 def _join(values: list | None) -> str:

@@ -35,7 +35,8 @@ def test_pick_place_cloud_sees_the_object():
             assert np.all(pc >= np.array(info.crop_min) - 1e-6)
             assert np.all(pc <= np.array(info.crop_max) + 1e-6)
             mw = env.unwrapped_mw
-            np.testing.assert_allclose(agent[:3], mw.tcp_center, atol=1e-5)
+            np.testing.assert_allclose(agent[:3], mw.get_endeff_pos(), atol=1e-5)  # DP3's hand
+            assert np.abs(agent[:3] - mw.tcp_center).max() > 1e-3  # not the finger-pad mean
             # the puck is a cylinder (radius 2 cm, half-height 2 cm): its visible top centre
             half_height = mw.model.geom_size[mw.model.geom("objGeom").id][1]
             top = mw._get_pos_objects()[:3] + np.array([0.0, 0.0, half_height])

@@ -16,14 +16,14 @@ def hand_value(scale_by_max: bool, tau: float) -> float:
     return math.log(sum(math.exp(-x / m / tau) for row in d for x in row) / 16)
 
 
-@pytest.mark.parametrize("scale", ["batch_max", "none"])
+@pytest.mark.parametrize("scale", ["batch_max", "batch_max_detached", "none"])
 @pytest.mark.parametrize("tau", [1.0, 0.5])
 def test_equals_hand_computed_value(scale, tau):
     got = dispersive_loss(Z, tau=tau, scale=scale).item()
-    assert got == pytest.approx(hand_value(scale == "batch_max", tau), abs=1e-12)
+    assert got == pytest.approx(hand_value(scale != "none", tau), abs=1e-12)
 
 
-@pytest.mark.parametrize("scale", ["batch_max", "none"])
+@pytest.mark.parametrize("scale", ["batch_max", "batch_max_detached", "none"])
 def test_finite_with_gradient_when_features_collapse(scale):
     z = torch.ones(8, 3, 5, requires_grad=True)
     loss = dispersive_loss(z, scale=scale)

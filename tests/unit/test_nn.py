@@ -32,12 +32,13 @@ def test_obs_encoder_condition_size():
 
 
 def test_ema_decay_schedule_and_average():
-    assert ema_decay(0) == 0.0
-    assert ema_decay(10) == pytest.approx(1 - 11**-0.75)
+    assert ema_decay(0) == ema_decay(1) == 0.0
+    assert ema_decay(10) == pytest.approx(1 - 10**-0.75)
     assert ema_decay(10**9) == 0.9999
     model = torch.nn.Linear(2, 1)
     ema = EMA(model)
     ema.update(model)  # decay 0: a copy
+    ema.update(model)
     torch.testing.assert_close(ema.model.weight, model.weight)
     with torch.no_grad():
         model.weight.add_(1.0)
@@ -53,6 +54,6 @@ def test_normalizer_maps_to_unit_range_and_back():
     y = norm.normalize("a", torch.as_tensor(x, dtype=torch.float32))
     assert y[:, :2].min() == pytest.approx(-1, abs=1e-5)
     assert y[:, :2].max() == pytest.approx(1, abs=1e-5)
-    assert y[:, 2].abs().max() < 1e-5
+    assert y[:, 2].abs().max() < 1e-5  # shifted by its minimum
     back = norm.unnormalize("a", y)
     np.testing.assert_allclose(back.numpy(), x, atol=1e-4)

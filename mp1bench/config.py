@@ -20,10 +20,11 @@ from mp1bench.errors import UserError
 
 T = TypeVar("T")
 
-TRAIN_VERSION = 2
+TRAIN_VERSION = 3
 """Version of the shared training and evaluation code, part of every run id. History:
 1: first landing; 2: the released EMA warm-up (decay 0 for updates 0 and 1, then 1 - k^-0.75),
-the released normaliser on near-constant dimensions (shifted by the minimum)."""
+the released normaliser on near-constant dimensions (shifted by the minimum); 3: evaluation
+noise from a generator per episode seeded from its env seed (not the global torch RNG)."""
 
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""

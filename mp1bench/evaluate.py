@@ -12,17 +12,23 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-ActFn = Callable[[dict[str, torch.Tensor]], torch.Tensor]
+ActFn = Callable[[dict[str, torch.Tensor], torch.Generator], torch.Tensor]
 
 
 @dataclass
 class EvalResult:
-    """Outcome of an evaluation: one entry per episode, and per-call inference times."""
+    """Outcome of an evaluation: one entry per episode, and per-call inference times.
+
+    `success_step` is the 1-based step at which an episode's success was decided (None if it
+    never succeeded); `steps` the steps it ran (fewer than the episode length when it stopped at
+    its success); `reward` the reward summed over the steps it ran."""
 
     success: list[bool | float] = field(default_factory=list)  # a float: a released-rule mean
     reward: list[float] = field(default_factory=list)
     infer_ms: list[float] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
+    success_step: list[int | None] = field(default_factory=list)
+    steps: list[int] = field(default_factory=list)
 
     @property
     def success_rate(self) -> float:
@@ -36,6 +42,8 @@ class EvalResult:
             "success": [s if isinstance(s, bool) else float(s) for s in self.success],
             "success_rate": self.success_rate,
             "seeds": list(self.seeds),
+            "success_step": list(self.success_step),
+            "steps": list(self.steps),
             "mean_reward": float(np.mean(self.reward)) if self.reward else float("nan"),
             "infer_ms_mean": float(ms.mean()) if ms.size else float("nan"),
             "infer_ms_median": float(np.median(ms)) if ms.size else float("nan"),
@@ -58,6 +66,39 @@ def stack_history(history: Sequence[dict[str, np.ndarray]], device: torch.device
     }
 
 
+def episode_generator(seed: int) -> torch.Generator:
+    """Return the CPU generator of an evaluation episode's policy noise, seeded from its env
+    seed: an episode's outcome never depends on the episodes evaluated before it."""
+    return torch.Generator().manual_seed(int(seed))
+
+
+@dataclass
+class _Episode:
+    """The running state of one evaluation episode."""
+
+    history: deque
+    tail: int | None
+    recent: deque
+    reward: float = 0.0
+    ever: bool = False
+    last: bool = False
+    steps: int = 0
+    success_step: int | None = None
+    done: bool = False
+
+    def record_step(self, reward: float, success: bool) -> None:
+        self.reward += reward
+        self.last = success
+        self.recent.append(success)
+        self.steps += 1
+        if success and self.tail is None and not self.ever:
+            self.ever, self.success_step = True, self.steps
+
+    def end_chunk(self) -> None:
+        if self.tail is not None and not self.ever and any(self.recent):
+            self.ever, self.success_step = True, self.steps  # the released runners' view
+
+
 def rollout(
     env: Any,
     act: ActFn,
@@ -69,49 +110,56 @@ def rollout(
     progress: bool = False,
     desc: str = "eval",
     tail: int | None = None,
+    early_stop: bool = True,
 ) -> EvalResult:
     """Run one episode per seed and return what happened.
 
-    `act(obs_window)` maps {key: (1, To, ...)} tensors to actions (1, n, Da) that are executed
-    in order (an action chunk). Success is "any" (success at any step) or "final" (at the last
+    `act(obs_window, generator)` maps {key: (1, To, ...)} tensors to actions (1, n, Da) that
+    are executed in order (an action chunk), drawing its noise from `generator`, the episode's
+    own (`episode_generator`). Success is "any" (success at any step) or "final" (at the last
     step). With `tail` (the released runners' view, tail = n_obs_steps) only the last `tail`
     steps before each policy call and the episode's end are looked at: "any" is a success in
-    any such tail, "final" the mean over the episode's last tail (a float). Inference is timed
-    around `act` with CUDA synchronisation.
+    any such tail, "final" the mean over the episode's last tail (a float). Under "any" an
+    episode stops once its success is decided (`early_stop`); never under "final". An env whose
+    `step` takes `observe=False` skips rendering the frames the policy will not read. Inference
+    is timed around `act` with CUDA synchronisation.
     """
     device = torch.device(device)
     result = EvalResult()
+    stop_early = early_stop and success_rule == "any"
+    skip = bool(getattr(env, "can_skip_observe", False))
     for seed in tqdm(seeds, desc=desc, unit="ep", disable=not progress, leave=False):
-        obs, info = env.reset(seed=int(seed))
-        history: deque = deque([obs] * n_obs_steps, maxlen=n_obs_steps)
-        total, ever, last, steps, done = 0.0, False, False, 0, False
-        recent: deque = deque(maxlen=tail or 1)
+        obs, _ = env.reset(seed=int(seed))
+        ep = _Episode(deque([obs] * n_obs_steps, maxlen=n_obs_steps), tail, deque(maxlen=tail or 1))
+        gen = episode_generator(seed)
         limit = max_steps or getattr(env, "episode_length", 10**9)
-        while not done and steps < limit:
+        while not ep.done and ep.steps < limit:
             _sync(device)
             start = time.perf_counter()
-            actions = act(stack_history(list(history), device))
+            actions = act(stack_history(list(ep.history), device), gen)
             _sync(device)
             result.infer_ms.append((time.perf_counter() - start) * 1e3)
-            for a in actions[0].detach().cpu().numpy():
-                obs, reward, terminated, truncated, info = env.step(a)
-                history.append(obs)
-                total += float(reward)
-                last = bool(info.get("success", False))
-                recent.append(last)
-                ever = ever or (last and tail is None)
-                steps += 1
-                done = terminated or truncated or steps >= limit
-                if done:
+            chunk = actions[0].detach().cpu().numpy()
+            for i, a in enumerate(chunk):
+                read = not skip or i >= len(chunk) - n_obs_steps  # frames the next call reads
+                obs, reward, terminated, truncated, info = (
+                    env.step(a) if read else env.step(a, observe=False)
+                )
+                ep.history.append(obs)
+                ep.record_step(float(reward), bool(info.get("success", False)))
+                ep.done = terminated or truncated or ep.steps >= limit or (stop_early and ep.ever)
+                if ep.done:
                     break
-            if tail is not None:  # what the released MultiStepWrapper hands its runner
-                ever = ever or any(recent)
+            ep.end_chunk()
+            ep.done = ep.done or (stop_early and ep.ever)
         if tail is not None and success_rule != "any":
-            result.success.append(float(np.mean(recent)) if recent else 0.0)
+            result.success.append(float(np.mean(ep.recent)) if ep.recent else 0.0)
         else:
-            result.success.append(ever if success_rule == "any" else last)
-        result.reward.append(total)
+            result.success.append(ep.ever if success_rule == "any" else ep.last)
+        result.reward.append(ep.reward)
         result.seeds.append(int(seed))
+        result.success_step.append(ep.success_step)
+        result.steps.append(ep.steps)
     return result
 
 
@@ -119,7 +167,7 @@ def expert_actor(env: Any, expert: Callable) -> ActFn:
     """Return an `act` function that ignores the window and asks the suite's expert (for tests
     of the rollout machinery: one action per call)."""
 
-    def act(_obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def act(_obs: dict[str, torch.Tensor], _gen: torch.Generator | None = None) -> torch.Tensor:
         return torch.as_tensor(np.asarray(expert(env, None), dtype=np.float32))[None, None]
 
     return act

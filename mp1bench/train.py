@@ -389,7 +389,7 @@ class Trainer:
         try:
             result = rollout(
                 env,
-                model.predict_action,
+                lambda obs, gen: model.predict_action(obs, generator=gen),
                 seeds or self._seeds(),
                 self.cfg.n_obs_steps,
                 self.info.success_rule,

@@ -154,10 +154,13 @@ class PointCloudEnv:
             "agent_pos": np.asarray(self._agent_pos(), dtype=np.float32),
         }
 
+    can_skip_observe = True  # step(action, observe=False) skips the render (obs is None)
+
     def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Apply `action` (clipped to the env's range); truncated is True at the episode length."""
+        self, action: np.ndarray, observe: bool = True
+    ) -> tuple[dict[str, np.ndarray] | None, float, bool, bool, dict[str, Any]]:
+        """Apply `action` (clipped to the env's range); truncated is True at the episode length.
+        With `observe=False` no point cloud is rendered and the observation is None."""
         if self.steps >= self.episode_length:
             raise UserError("step() called after the episode ended; call reset() first")
         act = self._clip(np.asarray(action, dtype=np.float32).reshape(-1))
@@ -167,4 +170,5 @@ class PointCloudEnv:
         info = dict(info)
         info["success"] = bool(info.get("success", False))
         truncated = bool(truncated) or self.steps >= self.episode_length
-        return self._observe(), float(reward), bool(terminated), truncated, info
+        obs = self._observe() if observe else None
+        return obs, float(reward), bool(terminated), truncated, info

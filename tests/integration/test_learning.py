@@ -46,7 +46,7 @@ def test_constant_actions_fail_the_same_bar():
     try:
         for const in (np.zeros(4), np.array([0.0, 1.0, 0.0, 0.0])):
             act = torch.as_tensor(const, dtype=torch.float32).view(1, 1, 4)
-            res = rollout(env, lambda _obs, a=act: a, seeds, 2, info.success_rule)
+            res = rollout(env, lambda _obs, _gen, a=act: a, seeds, 2, info.success_rule)
             assert sum(res.success) < 5, (const, res.success)
     finally:
         env.close()

@@ -365,7 +365,7 @@ class ScriptedEnv:
         )
 
 
-def act3(_obs):
+def act3(_obs, _gen):
     return torch.zeros(1, 3, 1)
 
 

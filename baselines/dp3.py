@@ -79,7 +79,7 @@ class DP3Policy(UnetPolicy):
         pred = self.net(noisy, steps.to(action.dtype), cond)
         target = action if self.config.prediction_type == "sample" else noise
         loss = F.mse_loss(pred, target)
-        return loss, {"loss": loss.item()}
+        return loss, {"loss": loss.detach()}
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         x = noise

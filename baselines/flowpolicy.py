@@ -89,11 +89,8 @@ class FlowPolicyPolicy(UnetPolicy):
         keep = (t < cfg.boundary) & (end - t > 1.01 * cfg.delta)
         loss_v = ((v_t - v_r).pow(2) * keep.reshape(bcast)).flatten(1).mean(1)
         loss = (loss_f + cfg.alpha * loss_v).mean()
-        return loss, {
-            "loss": loss.item(),
-            "loss_f": loss_f.mean().item(),
-            "loss_v": loss_v.mean().item(),
-        }
+        logs = {"loss": loss, "loss_f": loss_f.mean(), "loss_v": loss_v.mean()}
+        return loss, {k: v.detach() for k, v in logs.items()}
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         cfg = self.config

@@ -24,7 +24,8 @@ TRAIN_VERSION = 3
 """Version of the shared training and evaluation code, part of every run id. History:
 1: first landing; 2: the released EMA warm-up (decay 0 for updates 0 and 1, then 1 - k^-0.75),
 the released normaliser on near-constant dimensions (shifted by the minimum); 3: evaluation
-noise from a generator per episode seeded from its env seed (not the global torch RNG)."""
+noise from a generator per episode seeded from its env seed (not the global torch RNG);
+the evaluation envs of a batched evaluation (eval_batch > 1) are seeded seed, seed + 2, ...."""
 
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""
@@ -170,6 +171,9 @@ class TrainConfig:
     eval_every: int = 200
     eval_last: bool = True  # also evaluate the last epoch when it is not a multiple of eval_every
     eval_episodes: int = 20
+    # evaluation episodes run in lockstep with one batched policy call per chunk; part of the
+    # run id, as a batched call is not bitwise a batch-1 call (about 1e-6 apart); 1: sequential
+    eval_batch: int = 1
     episode_length: int = 0  # evaluation episode length; 0: the task's own (catalogue)
     # "task": the task's rule on every step; "released": the released runners' view, which sees
     # only the last n_obs_steps steps of each chunk ("any" tasks: success if any chunk's tail
@@ -185,7 +189,15 @@ class TrainConfig:
     logger: str = field(default="none", metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "n_demos", "num_points", "horizon", "n_obs_steps"):
+        for name in (
+            "epochs",
+            "batch_size",
+            "n_demos",
+            "num_points",
+            "horizon",
+            "n_obs_steps",
+            "eval_batch",
+        ):
             if getattr(self, name) < 1:
                 raise UserError(f"train.{name}={getattr(self, name)} must be at least 1")
         if self.n_obs_steps - 1 + self.n_action_steps > self.horizon:

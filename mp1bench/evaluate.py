@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-ActFn = Callable[[dict[str, torch.Tensor], torch.Generator], torch.Tensor]
+ActFn = Callable[[dict[str, torch.Tensor], Sequence[torch.Generator]], torch.Tensor]
 
 
 @dataclass
@@ -26,6 +26,7 @@ class EvalResult:
     success: list[bool | float] = field(default_factory=list)  # a float: a released-rule mean
     reward: list[float] = field(default_factory=list)
     infer_ms: list[float] = field(default_factory=list)
+    infer_ms_batch: list[float] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
     success_step: list[int | None] = field(default_factory=list)
     steps: list[int] = field(default_factory=list)
@@ -49,6 +50,9 @@ class EvalResult:
             "infer_ms_median": float(np.median(ms)) if ms.size else float("nan"),
             "infer_ms_iqr": (
                 float(np.percentile(ms, 75) - np.percentile(ms, 25)) if ms.size else float("nan")
+            ),
+            "infer_ms_batch_median": (
+                float(np.median(self.infer_ms_batch)) if self.infer_ms_batch else None
             ),
         }
 
@@ -76,9 +80,12 @@ def episode_generator(seed: int) -> torch.Generator:
 class _Episode:
     """The running state of one evaluation episode."""
 
+    env: Any
+    seed: int
     history: deque
     tail: int | None
     recent: deque
+    generator: torch.Generator
     reward: float = 0.0
     ever: bool = False
     last: bool = False
@@ -99,8 +106,11 @@ class _Episode:
             self.ever, self.success_step = True, self.steps  # the released runners' view
 
 
+LATENCY_CALLS = 30  # batch-1 calls timed per evaluation beside batched ones (ms / chunk)
+
+
 def rollout(
-    env: Any,
+    envs: Any,
     act: ActFn,
     seeds: Sequence[int],
     n_obs_steps: int,
@@ -114,60 +124,105 @@ def rollout(
 ) -> EvalResult:
     """Run one episode per seed and return what happened.
 
-    `act(obs_window, generator)` maps {key: (1, To, ...)} tensors to actions (1, n, Da) that
-    are executed in order (an action chunk), drawing its noise from `generator`, the episode's
-    own (`episode_generator`). Success is "any" (success at any step) or "final" (at the last
+    `envs` is one env, or a list of K envs that run K episodes in lockstep with one batched
+    policy call per action chunk. `act(window, generators)` maps {key: (k, To, ...)} tensors
+    to actions (k, n, Da), executed in order (an action chunk), episode i drawing its noise
+    from generators[i], its own (`episode_generator`): an episode's outcome does not depend on
+    the episodes before it. Success is "any" (success at any step) or "final" (at the last
     step). With `tail` (the released runners' view, tail = n_obs_steps) only the last `tail`
     steps before each policy call and the episode's end are looked at: "any" is a success in
     any such tail, "final" the mean over the episode's last tail (a float). Under "any" an
     episode stops once its success is decided (`early_stop`); never under "final". An env whose
-    `step` takes `observe=False` skips rendering the frames the policy will not read. Inference
-    is timed around `act` with CUDA synchronisation.
+    `step` takes `observe=False` skips rendering the frames the policy will not read.
+    `infer_ms` times batch-1 calls with CUDA synchronisation (with K > 1, LATENCY_CALLS extra
+    batch-1 calls beside the batched ones); `infer_ms_batch` the batched calls.
     """
     device = torch.device(device)
+    envs = list(envs) if isinstance(envs, list | tuple) else [envs]
     result = EvalResult()
-    stop_early = early_stop and success_rule == "any"
-    skip = bool(getattr(env, "can_skip_observe", False))
-    for seed in tqdm(seeds, desc=desc, unit="ep", disable=not progress, leave=False):
-        obs, _ = env.reset(seed=int(seed))
-        ep = _Episode(deque([obs] * n_obs_steps, maxlen=n_obs_steps), tail, deque(maxlen=tail or 1))
-        gen = episode_generator(seed)
-        limit = max_steps or getattr(env, "episode_length", 10**9)
-        while not ep.done and ep.steps < limit:
-            _sync(device)
-            start = time.perf_counter()
-            actions = act(stack_history(list(ep.history), device), gen)
-            _sync(device)
-            result.infer_ms.append((time.perf_counter() - start) * 1e3)
-            chunk = actions[0].detach().cpu().numpy()
-            for i, a in enumerate(chunk):
-                read = not skip or i >= len(chunk) - n_obs_steps  # frames the next call reads
-                obs, reward, terminated, truncated, info = (
-                    env.step(a) if read else env.step(a, observe=False)
-                )
-                ep.history.append(obs)
-                ep.record_step(float(reward), bool(info.get("success", False)))
-                ep.done = terminated or truncated or ep.steps >= limit or (stop_early and ep.ever)
-                if ep.done:
-                    break
-            ep.end_chunk()
-            ep.done = ep.done or (stop_early and ep.ever)
-        if tail is not None and success_rule != "any":
-            result.success.append(float(np.mean(ep.recent)) if ep.recent else 0.0)
-        else:
-            result.success.append(ep.ever if success_rule == "any" else ep.last)
-        result.reward.append(ep.reward)
-        result.seeds.append(int(seed))
-        result.success_step.append(ep.success_step)
-        result.steps.append(ep.steps)
+    bar = tqdm(total=len(seeds), desc=desc, unit="ep", disable=not progress, leave=False)
+    for first in range(0, len(seeds), len(envs)):
+        group = [int(s) for s in seeds[first : first + len(envs)]]
+        episodes = [_start(env, seed, n_obs_steps, tail) for env, seed in zip(envs, group)]
+        while active := [ep for ep in episodes if not ep.done]:
+            actions = _act(act, active, device, result, len(envs) > 1)
+            for ep, chunk in zip(active, actions):
+                _run_chunk(ep, chunk, n_obs_steps, success_rule, early_stop, max_steps)
+                bar.update(int(ep.done))
+        for ep in episodes:
+            _finish(ep, result, success_rule)
+    bar.close()
     return result
+
+
+def _start(env: Any, seed: int, n_obs_steps: int, tail: int | None) -> _Episode:
+    obs, _ = env.reset(seed=seed)
+    history = deque([obs] * n_obs_steps, maxlen=n_obs_steps)
+    return _Episode(env, seed, history, tail, deque(maxlen=tail or 1), episode_generator(seed))
+
+
+def _act(
+    act: ActFn, active: list[_Episode], device: torch.device, result: EvalResult, batched: bool
+) -> np.ndarray:
+    """One policy call for every active episode; times it (and a batch-1 call beside it)."""
+    windows = [stack_history(list(ep.history), device) for ep in active]
+    window = {k: torch.cat([w[k] for w in windows]) for k in windows[0]}
+    if batched and len(result.infer_ms) < LATENCY_CALLS:  # latency stays a batch-1 figure
+        scratch = torch.Generator().manual_seed(0)
+        result.infer_ms.append(_timed(lambda: act(windows[0], [scratch]), device)[1])
+    actions, ms = _timed(lambda: act(window, [ep.generator for ep in active]), device)
+    (result.infer_ms_batch if batched else result.infer_ms).append(ms)
+    return actions.detach().cpu().numpy()
+
+
+def _timed(fn: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
+    _sync(device)
+    start = time.perf_counter()
+    out = fn()
+    _sync(device)
+    return out, (time.perf_counter() - start) * 1e3
+
+
+def _run_chunk(
+    ep: _Episode,
+    chunk: np.ndarray,
+    n_obs_steps: int,
+    success_rule: str,
+    early_stop: bool,
+    max_steps: int | None,
+) -> None:
+    env = ep.env
+    skip = bool(getattr(env, "can_skip_observe", False))
+    stop_early = early_stop and success_rule == "any"
+    limit = max_steps or getattr(env, "episode_length", 10**9)
+    for i, a in enumerate(chunk):
+        read = not skip or i >= len(chunk) - n_obs_steps  # the frames the next call reads
+        obs, reward, terminated, truncated, info = env.step(a) if read else env.step(a, False)
+        ep.history.append(obs)
+        ep.record_step(float(reward), bool(info.get("success", False)))
+        ep.done = terminated or truncated or ep.steps >= limit or (stop_early and ep.ever)
+        if ep.done:
+            break
+    ep.end_chunk()
+    ep.done = ep.done or (stop_early and ep.ever)
+
+
+def _finish(ep: _Episode, result: EvalResult, success_rule: str) -> None:
+    if ep.tail is not None and success_rule != "any":
+        result.success.append(float(np.mean(ep.recent)) if ep.recent else 0.0)
+    else:
+        result.success.append(ep.ever if success_rule == "any" else ep.last)
+    result.reward.append(ep.reward)
+    result.seeds.append(ep.seed)
+    result.success_step.append(ep.success_step)
+    result.steps.append(ep.steps)
 
 
 def expert_actor(env: Any, expert: Callable) -> ActFn:
     """Return an `act` function that ignores the window and asks the suite's expert (for tests
     of the rollout machinery: one action per call)."""
 
-    def act(_obs: dict[str, torch.Tensor], _gen: torch.Generator | None = None) -> torch.Tensor:
+    def act(_obs: dict[str, torch.Tensor], _gens: Sequence[torch.Generator]) -> torch.Tensor:
         return torch.as_tensor(np.asarray(expert(env, None), dtype=np.float32))[None, None]
 
     return act

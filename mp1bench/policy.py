@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
@@ -42,6 +42,7 @@ class Policy(nn.Module, ABC):
     name: ClassVar[str]
     config_class: ClassVar[type]
     version: ClassVar[int] = 1
+    diagnostics: bool = False
     train_defaults: ClassVar[Mapping[str, Any]] = MappingProxyType({})
 
     def __init__(self, config: Any, shapes: Shapes) -> None:
@@ -57,13 +58,23 @@ class Policy(nn.Module, ABC):
         self.normalizer.load_state_dict(normalizer.state_dict())
 
     @abstractmethod
-    def compute_loss(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
-        """Return (scalar loss, logs of floats) for a batch of `point_cloud (B, To, N, 3)`,
-        `agent_pos (B, To, Ds)`, `action (B, H, Da)` in data units."""
+    def compute_loss(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float | torch.Tensor]]:
+        """Return (scalar loss, logs) for a batch of `point_cloud (B, To, N, 3)`,
+        `agent_pos (B, To, Ds)`, `action (B, H, Da)` in data units. Log values are floats or
+        detached 0-d tensors (better: no host synchronisation per value); the trainer reads
+        them only when a logger is on. While `diagnostics` is True (a logger is on) a policy
+        may add costly diagnostic values."""
 
     @abstractmethod
     def predict_action(self, obs: Batch) -> torch.Tensor:
         """Return actions (B, n_action_steps, Da) in env units for an observation window."""
+
+    def act(self, obs: Batch, generators: Sequence[torch.Generator]) -> torch.Tensor:
+        """Return actions (B, n_action_steps, Da) for B observation windows of B episodes,
+        episode i's noise drawn from generators[i] (evaluation calls this). The default is
+        `predict_action(obs)`, right for a policy that draws no noise; a sampling policy
+        overrides it (UnetPolicy does)."""
+        return self.predict_action(obs)
 
     @property
     @abstractmethod

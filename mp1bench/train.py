@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 from mp1bench import registry
 from mp1bench.config import RunSpec, TrainConfig, apply_overrides, to_dict
 from mp1bench.errors import UserError
-from mp1bench.loggers import make_logger
+from mp1bench.loggers import NullLogger, make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.policy import Shapes
@@ -95,6 +95,11 @@ def stop_signals() -> Iterator[dict[str, int]]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def _floats(logs: dict[str, Any]) -> dict[str, float]:
+    """Return log values as Python floats (0-d tensors are read from the device here)."""
+    return {k: float(v) for k, v in logs.items()}
 
 
 def _where() -> dict[str, Any]:
@@ -202,11 +207,12 @@ class Trainer:
             torch.load(final, map_location=self.device, weights_only=True)["ema"]
         )
         seeds = self._seeds(episodes)
-        env = self._make_env(seeds[0])
+        envs = self._make_envs(seeds[0])
         try:
-            return self._evaluate(policy, env, seeds)
+            return self._evaluate(policy, envs, seeds)
         finally:
-            env.close()
+            for env in envs:
+                env.close()
 
     def _write_spec(self) -> None:
         spec = to_dict(self.spec)
@@ -244,11 +250,10 @@ class Trainer:
         policy.set_normalizer(normalizer)
         return policy.to(self.device)
 
-    def _loader(self, epoch: int) -> torch.utils.data.DataLoader:
+    def _loader(self, epoch: int) -> Iterator[dict[str, torch.Tensor]]:
+        """Return the epoch's shuffled batches (the order DataLoader(shuffle=True) gives)."""
         gen = torch.Generator().manual_seed(self.spec.seed * 100_003 + epoch)
-        return torch.utils.data.DataLoader(
-            self.dataset, batch_size=self.cfg.batch_size, shuffle=True, generator=gen
-        )
+        return self.dataset.epoch(self.cfg.batch_size, gen)
 
     def _train(self) -> dict[str, Any]:
         from diffusers.optimization import get_cosine_schedule_with_warmup
@@ -278,7 +283,7 @@ class Trainer:
         recorded = {r["epoch"] for r in self.run.read_evals()}
         logger = make_logger(cfg.logger, self.run.path, spec.run_id, to_dict(spec))
         t0 = time.perf_counter() - wall_before
-        env = None
+        envs: list[Any] = []
         bar = tqdm(
             range(start, cfg.epochs + 1),
             desc=f"{spec.method} {spec.task} s{spec.seed}",
@@ -288,34 +293,17 @@ class Trainer:
         try:
             with stop_signals() as stop:
                 for epoch in bar:
-                    policy.train()
-                    losses = []
-                    for batch in self._loader(epoch):
-                        batch = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
-                        loss, logs = policy.compute_loss(batch)
-                        if not torch.isfinite(loss):
-                            raise NonFiniteLoss(
-                                f"loss is {loss.item()} at epoch {epoch}, step {step} "
-                                f"(logs: {logs}); lower the learning rate or check the data"
-                            )
-                        opt.zero_grad(set_to_none=True)
-                        loss.backward()
-                        opt.step()
-                        sched.step()
-                        ema.update(policy)
-                        step += 1
-                        losses.append(loss.item())
-                        logger.log_train(step, {**logs, "lr": sched.get_last_lr()[0]})
-                    train_loss = float(np.mean(losses))
+                    train_loss, step = self._train_epoch(
+                        policy, opt, sched, ema, logger, epoch, step
+                    )
                     append_jsonl(
                         self.run.train_log, {"epoch": epoch, "step": step, "loss": train_loss}
                     )
                     bar.set_postfix(loss=f"{train_loss:.4f}", step=step)
                     evaluated = False
                     if epoch in evals and epoch not in recorded:
-                        if env is None:
-                            env = self._make_env(self._seeds()[0])
-                        rec = self._evaluate(ema.model, env)
+                        envs = envs or self._make_envs(self._seeds()[0])
+                        rec = self._evaluate(ema.model, envs)
                         rec.update(
                             epoch=epoch,
                             step=step,
@@ -349,12 +337,26 @@ class Trainer:
         finally:
             bar.close()
             logger.close()
-            if env is not None:
+            for env in envs:
                 env.close()
         return self._finish(ema.model, step, time.perf_counter() - t0)
 
+    def _make_envs(self, seed: int) -> list[Any]:
+        """Return the eval_batch evaluation envs (at most one per episode) that run episodes in
+        lockstep; the first seeded with `seed`, the others with the seeds after it."""
+        n = max(1, min(self.cfg.eval_batch, self.cfg.eval_episodes))
+        envs: list[Any] = []
+        try:
+            for i in range(n):
+                envs.append(self._make_env(seed + 2 * i))
+        except BaseException:
+            for env in envs:
+                env.close()
+            raise
+        return envs
+
     def _make_env(self, seed: int) -> Any:
-        """Return the evaluation env, `episode_length` applied when the profile sets one."""
+        """Return one evaluation env, `episode_length` applied when the profile sets one."""
         env = self.suite.make_env(self.spec.task, seed, self.cfg.num_points)
         if self.cfg.episode_length:
             if not hasattr(env, "set_episode_length"):
@@ -366,6 +368,37 @@ class Trainer:
             env.set_episode_length(self.cfg.episode_length)
         return env
 
+    def _train_epoch(
+        self, policy: Any, opt: Any, sched: Any, ema: EMA, logger: Any, epoch: int, step: int
+    ) -> tuple[float, int]:
+        """Train one epoch; return (mean loss, step count after it). The losses stay on the
+        device until the epoch ends (one host synchronisation per epoch, not per step); a
+        non-finite loss raises NonFiniteLoss before anything of the epoch is checkpointed."""
+        policy.train()
+        log_steps = not isinstance(logger, NullLogger)
+        policy.diagnostics = log_steps
+        losses, first = [], step
+        for batch in self._loader(epoch):
+            batch = {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+            loss, logs = policy.compute_loss(batch)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            ema.update(policy)
+            step += 1
+            losses.append(loss.detach())
+            if log_steps:
+                logger.log_train(step, {**_floats(logs), "lr": sched.get_last_lr()[0]})
+        values = torch.stack(losses).cpu().double().numpy()
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise NonFiniteLoss(
+                f"loss is {values[bad[0]]} at epoch {epoch}, step {first + int(bad[0])}; "
+                "lower the learning rate or check the data"
+            )
+        return float(np.mean(values)), step
+
     def _seeds(self, episodes: range | None = None) -> list[int]:
         from mp1bench.data.demos import eval_seed
 
@@ -373,7 +406,7 @@ class Trainer:
         return [eval_seed(self.spec.seed, e) for e in episodes]
 
     def _evaluate(
-        self, model: torch.nn.Module, env: Any, seeds: list[int] | None = None
+        self, model: Any, envs: list[Any], seeds: list[int] | None = None
     ) -> dict[str, Any]:
         from mp1bench.evaluate import rollout
 
@@ -388,8 +421,8 @@ class Trainer:
         start = time.perf_counter()
         try:
             result = rollout(
-                env,
-                lambda obs, gen: model.predict_action(obs, generator=gen),
+                envs,
+                model.act,
                 seeds or self._seeds(),
                 self.cfg.n_obs_steps,
                 self.info.success_rule,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
@@ -77,6 +77,27 @@ class WindowDataset(Dataset):
 
     def __len__(self) -> int:
         return len(self.indices)
+
+    def batch(self, rows: np.ndarray | Sequence[int]) -> dict[str, torch.Tensor]:
+        """Return the windows `rows` stacked, exactly as a DataLoader would collate them, in
+        one gather per array instead of one `__getitem__` per window."""
+        idx = self.indices[np.asarray(rows, dtype=np.int64)]
+        arrays = self.store.arrays
+        obs = idx[:, : self.n_obs_steps]
+        return {
+            "point_cloud": torch.from_numpy(np.ascontiguousarray(arrays["point_cloud"][obs])),
+            "agent_pos": torch.from_numpy(np.ascontiguousarray(arrays["agent_pos"][obs])),
+            "action": torch.from_numpy(np.ascontiguousarray(arrays["action"][idx])),
+        }
+
+    def epoch(self, batch_size: int, generator: torch.Generator) -> Iterator[dict]:
+        """Yield one shuffled epoch of batches: the same windows in the same order as
+        `DataLoader(self, batch_size, shuffle=True, generator=generator)`, which draws its
+        workers' base seed from the generator and then one permutation."""
+        torch.empty((), dtype=torch.int64).random_(generator=generator)  # DataLoader's base seed
+        order = torch.randperm(len(self), generator=generator).numpy()
+        for first in range(0, len(order), batch_size):
+            yield self.batch(order[first : first + batch_size])
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         idx = self.indices[i]

@@ -4,6 +4,7 @@ A method subclasses `UnetPolicy` and writes only its objective (`loss`) and samp
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -103,6 +104,12 @@ class UnetPolicy(Policy):
             if noise is None:
                 noise = self.draw_noise(obs["agent_pos"].shape[0], generator)
             return self._predict(obs["point_cloud"], obs["agent_pos"], noise)
+
+    def act(self, obs: Batch, generators: Sequence[torch.Generator]) -> torch.Tensor:
+        """Return actions for B episodes' windows, episode i's noise drawn from generators[i]:
+        the noise `predict_action(obs[i], generator=generators[i])` would draw."""
+        noise = torch.cat([self.draw_noise(1, g) for g in generators])
+        return self.predict_action(obs, noise=noise)
 
     def noise_shape(self, b: int) -> tuple[int, int, int]:
         """Return the shape (B, H, Da) of the initial noise of a batch of b."""

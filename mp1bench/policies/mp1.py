@@ -120,8 +120,11 @@ class MeanFlow:
         e: torch.Tensor | None = None,
         r: torch.Tensor | None = None,
         t: torch.Tensor | None = None,
+        diagnostics: bool = False,
     ):
-        """Return (loss, logs) for clean normalised samples x (B, ...) under cond (B, C).
+        """Return (loss, logs) for clean normalised samples x (B, ...) under cond (B, C); logs
+        are detached 0-d tensors (no host synchronisation), with `diagnostics` also the norm of
+        the dispersive term's gradient on the features (an extra backward pass).
 
         The noise `e` and the times `r`, `t` are drawn unless given (tests inject them)."""
         cfg = self.cfg
@@ -153,19 +156,20 @@ class MeanFlow:
 
         u, target, features = meanflow_target(u_fn, z, r, t, v_tilde)
         mf = adaptive_loss(u, target, cfg.adaptive_power, cfg.adaptive_eps)
-        logs = {"loss_meanflow": mf.item(), "mse": (u - target).pow(2).mean().item()}
+        logs = {"loss_meanflow": mf.detach(), "mse": (u - target).detach().pow(2).mean()}
         total = mf
         if cfg.dispersive and cfg.dispersive_weight and features:
             disp = sum(
                 dispersive_loss(f, cfg.dispersive_tau, cfg.dispersive_scale) for f in features
             )
             term = cfg.dispersive_weight * disp
-            grads = torch.autograd.grad(term, features, retain_graph=True, allow_unused=True)
-            norm = torch.sqrt(sum(g.pow(2).sum() for g in grads if g is not None))
-            logs["loss_dispersive"] = disp.item()
-            logs["dispersive_grad_norm"] = norm.item()
+            if diagnostics:  # one more backward pass through the U-Net: only when asked
+                grads = torch.autograd.grad(term, features, retain_graph=True, allow_unused=True)
+                norm = torch.sqrt(sum(g.pow(2).sum() for g in grads if g is not None))
+                logs["dispersive_grad_norm"] = norm.detach()
+            logs["loss_dispersive"] = disp.detach()
             total = total + term
-        logs["loss"] = total.item()
+        logs["loss"] = total.detach()
         return total, logs
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor, nfe: int) -> torch.Tensor:
@@ -203,7 +207,7 @@ class MP1Policy(UnetPolicy):
         return self.config.nfe
 
     def loss(self, action: torch.Tensor, cond: torch.Tensor):
-        return self.meanflow.loss(action, cond)
+        return self.meanflow.loss(action, cond, diagnostics=self.diagnostics)
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         return self.meanflow.sample(cond, noise, self.config.nfe)

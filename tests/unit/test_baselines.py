@@ -82,7 +82,9 @@ def test_overfits_tiny_dataset(name):
     start = time.perf_counter()
     for _ in range(STEPS[name]):
         loss, logs = policy.compute_loss(batch)
-        assert all(isinstance(v, float) for v in logs.values())
+        assert all(
+            isinstance(v, float) or (torch.is_tensor(v) and v.dim() == 0) for v in logs.values()
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -51,3 +51,17 @@ def test_episode_subset_and_split():
     assert split_episodes(1, 0.5) == ([0], [])
     fit = fit_arrays(tiny_store())
     assert fit["point_cloud"].shape == (8 * 4, 3) and fit["action"].shape == (8, 2)
+
+
+def test_epoch_batches_equal_a_shuffled_dataloader():
+    ds = WindowDataset(tiny_store(), horizon=4, n_obs_steps=2, n_action_steps=3, pad_after=3)
+    ours = list(ds.epoch(3, torch.Generator().manual_seed(7)))
+    loader = torch.utils.data.DataLoader(
+        ds, batch_size=3, shuffle=True, generator=torch.Generator().manual_seed(7)
+    )
+    theirs = list(loader)
+    assert len(ours) == len(theirs) > 1
+    for a, b in zip(ours, theirs):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert torch.equal(a[key], b[key]) and a[key].dtype == b[key].dtype

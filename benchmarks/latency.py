@@ -41,8 +41,14 @@ def main() -> None:
         reps = args.reps_paper if size == "paper" else args.reps_cpu
         start = time.perf_counter()
         rows = measure_latency(
-            args.methods, size=size, device="cpu", batch=1, warmup=args.warmup, reps=reps,
-            fast=args.fast, num_points=args.points,
+            args.methods,
+            size=size,
+            device="cpu",
+            batch=1,
+            warmup=args.warmup,
+            reps=reps,
+            fast=args.fast,
+            num_points=args.points,
         )
         rel = ratios(rows)
         parts += ["", f"## size {size}", "", markdown_table(rows), ""]

@@ -259,11 +259,18 @@ def _cmd_latency(args: argparse.Namespace) -> int:
 
 
 def _print_cost(exp, jobs, results) -> None:
-    """Print the compute estimate of `jobs` from a stored `latency --train` measurement."""
+    """Print the compute estimate of `jobs`: calibrated on this machine's finished runs of the
+    same methods and profile when there are any, else from a `latency --train` measurement."""
     import math
 
     from mp1bench.latency import episode_seconds, estimate_sweep_cost, format_sweep_cost
+    from mp1bench.runner.cost import calibrate, estimate, format_estimate
     from mp1bench.store import read_json, results_root
+
+    cal = calibrate(results)
+    if any(p == exp.profile for _m, p in cal.step_s):
+        print(format_estimate(estimate(jobs, cal), cal))
+        return
 
     size = "paper" if exp.profile == "paper" else "cpu"
     found = sorted((results_root(results) / "latency").glob(f"*_{size}.json"))

@@ -35,8 +35,9 @@ def per_task(
     df: pd.DataFrame, score: str = "top5", ddof: int = protocols.DEFAULT_DDOF
 ) -> pd.DataFrame:
     """Return one row per (group, variant, method, task): seed mean/std of `score` in percent,
-    inference ms mean/std, seeds done of seeds asked, and the Wilson 95% interval (percent) of
-    the final evaluation's episodes pooled over seeds."""
+    inference ms mean/std, seeds done of seeds asked, the Wilson 95% interval (percent) of
+    the final evaluation's episodes pooled over seeds, and the median step at which the final
+    evaluation's successful episodes succeeded."""
     out: list[dict[str, Any]] = []
     for key, cell in df.groupby(KEYS, sort=False):
         done = cell[cell["state"] == "done"]
@@ -45,6 +46,7 @@ def per_task(
         finals = [e[-1] for e in done["episodes"] if e]
         k, n = int(sum(sum(map(bool, f)) for f in finals)), int(sum(len(f) for f in finals))
         lo, hi = stats.wilson_interval(k, n)
+        steps = [x for row in done["success_steps"] for x in (row or []) if x is not None]
         first = cell.iloc[0]
         out.append(
             {
@@ -65,6 +67,7 @@ def per_task(
                 "final_n": n,
                 "wilson_lo": 100 * lo,
                 "wilson_hi": 100 * hi,
+                "success_step": float(np.median(steps)) if steps else np.nan,
                 "detail": "; ".join(sorted({d for d in cell["detail"].dropna() if d})),
             }
         )

@@ -72,6 +72,9 @@ def _per_task_table(tasks: pd.DataFrame) -> pd.DataFrame:
                 "Wilson 95% %": (
                     f"[{t['wilson_lo']:.1f}, {t['wilson_hi']:.1f}]" if t["final_n"] else "—"
                 ),
+                "Success step (final, median)": (
+                    f"{t['success_step']:.0f}" if pd.notna(t.get("success_step")) else "—"
+                ),
                 "Infer ms": tb.fmt_pm(t["infer_ms"], t["infer_std"], 2) if done else "—",
                 "Note": t["detail"],
             }
@@ -188,7 +191,10 @@ def _tables(df: pd.DataFrame, tasks: pd.DataFrame) -> dict[str, tuple[pd.DataFra
         _per_task_table(tasks),
         "Per-task results with Wilson intervals",
         "Wilson 95% score interval of the final evaluation's episodes pooled over "
-        "seeds (one checkpoint's success; the top-5 score has no binomial interval)",
+        "seeds (one checkpoint's success; the top-5 score has no binomial interval). Under "
+        "the any-step success rule an episode stops at its first success: the success step "
+        "is the median step at which the final evaluation's episodes succeeded, and a "
+        "stopped episode's reward is its reward up to that step",
     )
     out["iqm"] = (
         _iqm_table(main_cells),

@@ -31,6 +31,7 @@ COLUMNS = [
     "eval_epochs",
     "success_rates",
     "episodes",
+    "success_steps",
     "top5",
     "final",
     "best",
@@ -71,7 +72,7 @@ def _parse_kv(items: tuple[str, ...]) -> dict[str, Any]:
 
 def _empty(**row: Any) -> dict[str, Any]:
     base = dict.fromkeys(COLUMNS)
-    base.update(state="missing", success_rates=[], episodes=[], eval_epochs=[])
+    base.update(state="missing", success_rates=[], episodes=[], eval_epochs=[], success_steps=[])
     base.update(row)
     return base
 
@@ -95,6 +96,7 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
             "eval_epochs": [rec.get("epoch")],
             "success_rates": [rate],
             "episodes": [list(rec.get("success", []))],
+            "success_steps": list(rec.get("success_step", [])),
             "top5": rate,
             "final": rate,
             "best": rate,
@@ -123,6 +125,7 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
         "eval_epochs": [int(e["epoch"]) for e in evals] or list(summ.get("eval_epochs", [])),
         "success_rates": rates,
         "episodes": [list(e.get("success", [])) for e in evals],
+        "success_steps": list(evals[-1].get("success_step", [])) if evals else [],
         "top5": protocols.paper_top5(rates),
         "final": protocols.final(rates),
         "best": protocols.best(rates),

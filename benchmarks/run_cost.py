@@ -1,0 +1,168 @@
+"""What a cpu-profile run costs, at a starting commit and now, side by side on one machine.
+
+The starting commit is checked out in a git worktree; both versions are measured by the same
+probe (`benchmarks/_run_cost_probe.py`) in their own processes, one thread, one at a time,
+with the same weights (EMA weights of finished cpu-profile runs) and the same seeds:
+- evaluation episodes per second on one task: the starting commit's evaluation; the current
+  code sequential (no early stop, every frame rendered), with early stop and skipped renders,
+  and batched (all episodes in lockstep);
+- training seconds per epoch (about 63 steps on door-open at the cpu profile) per method, and
+  the epoch's mean loss (the two versions must agree);
+- optionally (`--whole`) a whole `mp1bench train METHOD TASK --profile cpu` per method.
+Medians of `--reps`. Writes a Markdown table (default results/run_cost_cpu.md).
+
+    python benchmarks/run_cost.py --baseline 88d99bd --weights results
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBE = ROOT / "benchmarks" / "_run_cost_probe.py"
+METHODS = ("mp1", "dp3", "simple_dp3", "flowpolicy")
+
+
+def find_weights(results: Path, methods: list[str], task: str) -> dict[str, str]:
+    """Return {method: final.pt} of finished cpu-profile runs of `task` under `results`."""
+    found = {}
+    for summary in sorted(results.glob("runs/*/summary.json")):
+        s = json.loads(summary.read_text())
+        if s["method"] in methods and s["task"] == task and s["profile"] == "cpu":
+            found.setdefault(s["method"], str(summary.parent / "final.pt"))
+    missing = [m for m in methods if m not in found]
+    if missing:
+        sys.exit(f"run_cost: no finished cpu-profile {task} run of {missing} under {results}")
+    return found
+
+
+def env_for(root: Path) -> dict[str, str]:
+    return {
+        **os.environ,
+        "PYTHONPATH": str(root),
+        "OMP_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        "TQDM_DISABLE": "1",
+    }
+
+
+def probe(root: Path, args: dict) -> dict:
+    out = subprocess.run(
+        [sys.executable, str(PROBE), json.dumps(args)],
+        env=env_for(root),
+        cwd=root,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if out.returncode:
+        sys.exit(f"run_cost: the probe failed in {root}:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def whole_run(root: Path, method: str, task: str, data: str) -> float:
+    with tempfile.TemporaryDirectory() as results:
+        start = time.perf_counter()
+        cmd = [sys.executable, "-m", "mp1bench", "train", method, task, "--profile", "cpu"]
+        cmd += ["--results", results, "--data", data]
+        subprocess.run(cmd, env=env_for(root), cwd=root, check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
+    lines = [
+        f"# Run cost at the cpu profile: {args.baseline} (old) against the working tree (new)",
+        "",
+        f"One thread, one measurement at a time, median of {args.reps}; task {args.task}, "
+        f"{args.episodes} evaluation episodes on the same EMA weights and seeds.",
+        "",
+        "| method | evaluation | episodes / s | x old | same success as new sequential |",
+        "|---|---|---|---|---|",
+    ]
+    for method, modes in new["eval"].items():
+        o = old["eval"][method]["old"]
+        base = args.episodes / np.median(o["seconds"])
+        lines.append(f"| {method} | old | {base:.2f} | 1.00 | - |")
+        ref = modes["sequential"]["success"]
+        for mode, m in modes.items():
+            rate = args.episodes / np.median(m["seconds"])
+            same = "yes" if m["success"] == ref else "no"
+            lines.append(f"| {method} | {mode} | {rate:.2f} | {rate / base:.2f} | {same} |")
+    lines += ["", "| method | old s / epoch | new s / epoch | new / old | steps / epoch |"]
+    lines += ["|---|---|---|---|---|"]
+    for method, n in new["train"].items():
+        o = old["train"][method]
+        so, sn = np.median(o["epoch_seconds"]), np.median(n["epoch_seconds"])
+        diff = max(abs(a - b) for a, b in zip(o["epoch_loss"], n["epoch_loss"]))
+        lines.append(
+            f"| {method} | {so:.2f} | {sn:.2f} | {sn / so:.3f} | {n['steps_per_epoch']} "
+            f"(epoch losses differ by at most {diff:.1e}) |"
+        )
+    if "mp1" in new["train"] and "dp3" in new["train"]:
+        ratio = np.median(new["train"]["mp1"]["epoch_seconds"]) / np.median(
+            new["train"]["dp3"]["epoch_seconds"]
+        )
+        lines += ["", f"MP1's training step / DP3's (new): {ratio:.2f}."]
+    if whole:
+        lines += ["", "| method | whole run old s | new s | new / old |", "|---|---|---|---|"]
+        for method, (a, b) in whole.items():
+            lines.append(f"| {method} | {a:.0f} | {b:.0f} | {b / a:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", required=True, help="the starting commit (any git revision)")
+    ap.add_argument("--weights", default="results", help="results folder with finished runs")
+    ap.add_argument("--eval-methods", nargs="+", default=["mp1", "dp3"])
+    ap.add_argument("--train-methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--task", default="door-open")
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--whole", action="store_true", help="also time whole cpu-profile runs")
+    ap.add_argument("--data", default=os.environ.get("MP1BENCH_DATA", "data"))
+    ap.add_argument("--out", default=str(ROOT / "results" / "run_cost_cpu.md"))
+    args = ap.parse_args()
+    weights = find_weights(Path(args.weights), args.eval_methods, args.task)
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", str(base), args.baseline],
+            cwd=ROOT, check=True, capture_output=True,
+        )  # fmt: skip
+        try:
+            job = {
+                "weights": weights,
+                "task": args.task,
+                "data": str(Path(args.data).resolve()),
+                "scratch": tmp,
+                "episodes": args.episodes,
+                "reps": args.reps,
+                "train_methods": args.train_methods,
+            }
+            old, new = probe(base, job), probe(ROOT, job)
+            whole = {}
+            if args.whole:
+                for m in args.train_methods:
+                    whole[m] = (
+                        whole_run(base, m, args.task, job["data"]),
+                        whole_run(ROOT, m, args.task, job["data"]),
+                    )
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT)
+    text = table(old, new, whole, args)
+    Path(args.out).write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""What a sweep will cost, calibrated on the runs this machine has already finished.
+
+A finished run's records say how long it trained (`wall_s` less the evaluations' `eval_s`)
+for how many steps, and how long its evaluations took for how many environment steps. Per
+method and profile that gives seconds per training step and per evaluation env step (policy
+calls, env steps and renders together); a job's estimate is its training steps times the first
+plus its evaluation env steps times the second. Evaluation env steps per episode are those the
+same method measured on the same task where it has run (episodes stop at their success), else
+the method's mean over its other tasks, else the full episode length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mp1bench.config import TrainConfig, apply_overrides
+from mp1bench.store import read_json, read_jsonl, results_root
+from mp1bench.train import eval_epochs
+
+
+@dataclass
+class Calibration:
+    """Per (method, profile): seconds per training step, per eval env step, steps per episode."""
+
+    step_s: dict[tuple[str, str], float] = field(default_factory=dict)
+    env_step_s: dict[tuple[str, str], float] = field(default_factory=dict)
+    episode_steps: dict[tuple[str, str, str], float] = field(default_factory=dict)  # +task
+    runs: int = 0
+
+
+def calibrate(results: str | Path | None = None) -> Calibration:
+    """Return the calibration of every finished run under <results>/runs that recorded its
+    evaluation env steps (runs of older versions did not, and are skipped)."""
+    sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0, 0.0])
+    per_task: dict[tuple[str, str, str], list[float]] = defaultdict(lambda: [0.0, 0.0])
+    cal = Calibration()
+    base = results_root(results) / "runs"
+    for summary_path in sorted(base.glob("*/summary.json")) if base.exists() else []:
+        try:
+            summ = read_json(summary_path)
+            evals = read_jsonl(summary_path.parent / "evals.jsonl")
+        except Exception:  # a corrupt record calibrates nothing
+            continue
+        if not evals or any("steps" not in e for e in evals):
+            continue
+        key = (summ["method"], summ["profile"])
+        eval_s = sum(float(e["eval_s"]) for e in evals)
+        env_steps = sum(sum(e["steps"]) for e in evals)
+        s = sums[key]
+        s[0] += float(summ["wall_s"]) - eval_s
+        s[1] += float(summ["steps"])
+        s[2] += eval_s
+        s[3] += env_steps
+        t = per_task[(*key, summ["task"])]
+        t[0] += env_steps
+        t[1] += sum(len(e["steps"]) for e in evals)
+        cal.runs += 1
+    for key, (train_s, steps, eval_s, env_steps) in sums.items():
+        cal.step_s[key] = train_s / max(steps, 1)
+        cal.env_step_s[key] = eval_s / max(env_steps, 1)
+    for key, (env_steps, episodes) in per_task.items():
+        cal.episode_steps[key] = env_steps / max(episodes, 1)
+    return cal
+
+
+def _episode_steps(cal: Calibration, method: str, profile: str, task: str, full: int) -> float:
+    if (method, profile, task) in cal.episode_steps:
+        return cal.episode_steps[(method, profile, task)]
+    others = [v for (m, p, _t), v in cal.episode_steps.items() if (m, p) == (method, profile)]
+    return sum(others) / len(others) if others else float(full)
+
+
+def estimate(jobs: Iterable[Any], cal: Calibration, windows_per_demo: int = 200) -> dict:
+    """Return {"per_method": {method: {"runs", "train_h", "eval_h", "total_h"}}, "total",
+    "uncalibrated": [methods]} for training jobs (re-evaluations are not counted)."""
+    per: dict[str, dict[str, float]] = {}
+    missing: set[str] = set()
+    for job in jobs:
+        if job.runtime:
+            continue
+        spec = job.spec
+        key = (spec.method, spec.profile)
+        if key not in cal.step_s:
+            missing.add(spec.method)
+            continue
+        cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
+        length = int(cfg.episode_length or spec.task_settings.get("episode_length", 200))
+        n_train = math.ceil(cfg.n_demos * (1 - cfg.val_ratio))
+        steps = (cfg.epochs + 1) * math.ceil(n_train * windows_per_demo / cfg.batch_size)
+        ep_steps = _episode_steps(cal, spec.method, spec.profile, spec.task, length)
+        episodes = len(eval_epochs(cfg)) * cfg.eval_episodes
+        row = per.setdefault(spec.method, {"runs": 0, "train_h": 0.0, "eval_h": 0.0})
+        row["runs"] += 1
+        row["train_h"] += steps * cal.step_s[key] / 3600
+        row["eval_h"] += episodes * ep_steps * cal.env_step_s[key] / 3600
+    total = {"runs": 0, "train_h": 0.0, "eval_h": 0.0}
+    for row in per.values():
+        row["total_h"] = row["train_h"] + row["eval_h"]
+        for k in total:
+            total[k] += row[k]
+    total["total_h"] = total["train_h"] + total["eval_h"]
+    return {"per_method": per, "total": total, "uncalibrated": sorted(missing)}
+
+
+def format_estimate(cost: dict, cal: Calibration) -> str:
+    """Return the lines `sweep --dry-run` prints for an estimate()."""
+    lines = [f"cost (single-thread hours, calibrated on {cal.runs} finished runs here):"]
+    for name, r in [*sorted(cost["per_method"].items()), ("total", cost["total"])]:
+        lines.append(
+            f"  {name:12s} {int(r['runs']):4d} runs  train {r['train_h']:7.2f} h  "
+            f"eval {r['eval_h']:7.2f} h  total {r['total_h']:7.2f} h"
+        )
+    if cost["uncalibrated"]:
+        lines.append(f"  no finished run to calibrate: {', '.join(cost['uncalibrated'])}")
+    return "\n".join(lines)

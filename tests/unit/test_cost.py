@@ -1,0 +1,39 @@
+"""The sweep cost model calibrated on finished runs: its arithmetic on hand-made records."""
+
+import json
+
+import pytest
+
+from mp1bench.profiles import resolve
+from mp1bench.runner import Job
+from mp1bench.runner.cost import calibrate, estimate
+
+
+def write_run(root, name, method, task, wall_s, steps, evals):
+    run = root / "runs" / name
+    run.mkdir(parents=True)
+    summary = {"method": method, "task": task, "profile": "cpu", "wall_s": wall_s, "steps": steps}
+    (run / "summary.json").write_text(json.dumps(summary))
+    (run / "evals.jsonl").write_text("".join(json.dumps(e) + "\n" for e in evals))
+
+
+def test_calibrated_estimate_reproduces_the_records(tmp_path):
+    # 100 s in all: 20 s of evaluation over 400 env steps, 80 s for 1000 training steps
+    evals = [{"eval_s": 10.0, "steps": [100, 100]}, {"eval_s": 10.0, "steps": [150, 50]}]
+    write_run(tmp_path, "a", "mp1", "door-open", 100.0, 1000, evals)
+    write_run(tmp_path, "b", "mp1", "old-run", 50.0, 10, [{"eval_s": 1.0}])  # no steps: skipped
+    cal = calibrate(tmp_path)
+    assert cal.runs == 1
+    assert cal.step_s[("mp1", "cpu")] == pytest.approx(0.08)
+    assert cal.env_step_s[("mp1", "cpu")] == pytest.approx(0.05)
+    assert cal.episode_steps[("mp1", "cpu", "door-open")] == pytest.approx(100.0)
+    spec = resolve("mp1", "door-open", 0, "cpu")[0]
+    cost = estimate([Job(spec, "main", "default")], cal)
+    train = spec.train
+    n_steps = (train["epochs"] + 1) * -(-train["n_demos"] * 200 // train["batch_size"])
+    episodes = 6 * train["eval_episodes"]  # evaluations at 0, 3, ..., 15
+    row = cost["per_method"]["mp1"]
+    assert row["train_h"] == pytest.approx(n_steps * 0.08 / 3600)
+    assert row["eval_h"] == pytest.approx(episodes * 100 * 0.05 / 3600)
+    dp3 = resolve("dp3", "door-open", 0, "cpu")[0]
+    assert estimate([Job(dp3, "main", "default")], cal)["uncalibrated"] == ["dp3"]

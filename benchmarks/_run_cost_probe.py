@@ -63,9 +63,14 @@ def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int]:
 
     cfg = trainer.cfg
     policy = trainer._setup()
-    opt = torch.optim.AdamW(
-        policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), weight_decay=cfg.weight_decay
-    )
+    import mp1bench.train as train_mod
+
+    if hasattr(train_mod, "make_optimizer"):  # this version's optimiser, as its Trainer builds it
+        opt = train_mod.make_optimizer(policy, cfg)
+    else:
+        opt = torch.optim.AdamW(
+            policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), weight_decay=cfg.weight_decay
+        )
     spe = math.ceil(len(trainer.dataset) / cfg.batch_size)
     sched = get_cosine_schedule_with_warmup(opt, cfg.warmup_steps, (cfg.epochs + 1) * spe)
     ema = EMA(policy, cfg.ema_power, cfg.ema_max)

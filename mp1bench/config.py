@@ -24,8 +24,9 @@ TRAIN_VERSION = 3
 """Version of the shared training and evaluation code, part of every run id. History:
 1: first landing; 2: the released EMA warm-up (decay 0 for updates 0 and 1, then 1 - k^-0.75),
 the released normaliser on near-constant dimensions (shifted by the minimum); 3: evaluation
-noise from a generator per episode seeded from its env seed (not the global torch RNG);
-the evaluation envs of a batched evaluation (eval_batch > 1) are seeded seed, seed + 2, ...."""
+noise from a generator per episode seeded from its env seed (not the global torch RNG),
+episodes stop at their success under the any rule; the evaluation envs of a batched evaluation
+(eval_batch > 1) are seeded seed, seed + 2, ...; fused AdamW (fused_optimizer)."""
 
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""
@@ -154,6 +155,7 @@ class TrainConfig:
     lr: float = 1e-4
     betas: tuple[float, float] = (0.95, 0.999)
     weight_decay: float = 1e-6
+    fused_optimizer: bool = True  # torch's fused AdamW (equal to rounding, not bitwise)
     warmup_steps: int = 500
     schedule_epochs: int = 0  # cosine schedule length in epochs; 0 means `epochs`
     ema_power: float = 0.75

@@ -6,8 +6,9 @@ of the samples within 0.1 of a mode of their own condition and at least 30% near
 the same net trained with every sample at r = t (plain flow matching) lands near the
 condition's mean at one step, so it must put at most half as many near a mode.
 
-MP1Config departs from the policy's defaults in three fields, so that a small MLP learns the
-one-step map on two CPU cores in about 15 s; the flow-matching comparison uses the same ones:
+The first test's MP1Config departs from the policy's defaults in three fields, so that a small
+MLP learns the one-step map on two CPU cores in about 15 s; the flow-matching comparison uses
+the same ones (the second test holds the defaults to a lower, measured bar):
 - `dispersive=False`: the dispersive term spreads the hidden features of this MLP, which has
   no U-Net down-levels to regularise, and slows learning (about 84% near a mode with it);
 - `time_mu=0, time_sigma=1.5` instead of (-0.4, 1.0): a wider logit-normal reaches the long
@@ -56,11 +57,16 @@ def data(b, gen):
     return x, nn.functional.one_hot(c, 2).float(), c
 
 
-def train(share_r_equals_t: float, steps: int = 2000, seed: int = 0) -> MeanFlow:
+def train(
+    share_r_equals_t: float, steps: int = 2000, seed: int = 0, settings: dict | None = None
+) -> MeanFlow:
     torch.manual_seed(seed)
     gen = torch.Generator().manual_seed(seed)
     net = TinyNet()
-    mf = MeanFlow(MP1Config(share_r_equals_t=share_r_equals_t, **SETTINGS), net, None)
+    cfg = MP1Config(
+        share_r_equals_t=share_r_equals_t, **(SETTINGS if settings is None else settings)
+    )
+    mf = MeanFlow(cfg, net, None)
     opt = torch.optim.Adam(net.parameters(), lr=1e-2)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     for _ in range(steps):
@@ -97,3 +103,22 @@ def test_one_step_samples_hit_modes_and_flow_matching_does_not():
     assert frac >= 0.9, (frac, shares)
     assert min(shares) >= 0.3, shares
     assert fm_frac <= frac / 2, (fm_frac, frac)
+
+
+# MP1's own defaults (released forms: dispersive term with the max's gradient on the MLP's
+# hidden features, logit-normal(-0.4, 1) times, adaptive power 0.5), 2000 steps, measured:
+#   seed 0: 69.5% near a mode (shares 0.39 / 0.31); flow matching 1.4%
+#   seed 1: 56.7% (0.31 / 0.25); flow matching 2.3%
+#   seed 2: 48.0% (0.28 / 0.20); flow matching 1.7%
+# Learning is slower than with the settings above, but one step already samples both modes of
+# each condition; the bar sits under the lowest measured seed.
+def test_defaults_sample_both_modes_in_one_step():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        results = [near_modes(train(0.5, seed=seed, settings={})) for seed in (0, 1)]
+    finally:
+        torch.set_num_threads(threads)
+    for frac, shares in results:
+        assert frac >= 0.4, (frac, shares)
+        assert min(shares) >= 0.15, shares

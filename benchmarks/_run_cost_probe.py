@@ -55,8 +55,9 @@ def eval_modes(trainer, policy, episodes: int) -> dict[str, tuple[float, list]]:
     return out
 
 
-def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int]:
-    """Return (seconds per epoch, mean loss per epoch, steps per epoch) of this version's loop."""
+def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int, tuple]:
+    """Return (seconds per epoch, mean loss per epoch, steps per epoch, (loss, gradient norm)
+    of the first batch at the initial weights) of this version's loop."""
     from diffusers.optimization import get_cosine_schedule_with_warmup
 
     from mp1bench.nn.ema import EMA
@@ -74,6 +75,10 @@ def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int]:
     spe = math.ceil(len(trainer.dataset) / cfg.batch_size)
     sched = get_cosine_schedule_with_warmup(opt, cfg.warmup_steps, (cfg.epochs + 1) * spe)
     ema = EMA(policy, cfg.ema_power, cfg.ema_max)
+    torch.manual_seed(123)  # the same batch, weights and draws in both versions
+    first, _ = policy.compute_loss(next(iter(trainer._loader(0))))
+    grads = torch.autograd.grad(first, [p for p in policy.parameters() if p.requires_grad])
+    check = (float(first), float(torch.sqrt(sum(g.pow(2).sum() for g in grads))))
     seconds, losses, step = [], [], 0
     for epoch in range(epochs):
         start = time.perf_counter()
@@ -97,7 +102,7 @@ def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int]:
             loss = float(np.mean(values))
         seconds.append(time.perf_counter() - start)
         losses.append(loss)
-    return seconds, losses, spe
+    return seconds, losses, spe, check
 
 
 def main() -> None:
@@ -120,8 +125,14 @@ def main() -> None:
         }
     for method in args["train_methods"]:
         trainer = trainer_for(method, args["task"], args["data"], args["scratch"])
-        sec, loss, spe = train_epochs(trainer, args["reps"])
-        out["train"][method] = {"epoch_seconds": sec, "epoch_loss": loss, "steps_per_epoch": spe}
+        sec, loss, spe, check = train_epochs(trainer, args["reps"])
+        out["train"][method] = {
+            "epoch_seconds": sec,
+            "epoch_loss": loss,
+            "steps_per_epoch": spe,
+            "first_loss": check[0],
+            "first_grad_norm": check[1],
+        }
     print(json.dumps(out))
 
 

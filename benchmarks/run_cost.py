@@ -38,7 +38,7 @@ def find_weights(results: Path, methods: list[str], task: str) -> dict[str, str]
     for summary in sorted(results.glob("runs/*/summary.json")):
         s = json.loads(summary.read_text())
         if s["method"] in methods and s["task"] == task and s["profile"] == "cpu":
-            found.setdefault(s["method"], str(summary.parent / "final.pt"))
+            found.setdefault(s["method"], str((summary.parent / "final.pt").resolve()))
     missing = [m for m in methods if m not in found]
     if missing:
         sys.exit(f"run_cost: no finished cpu-profile {task} run of {missing} under {results}")
@@ -97,21 +97,33 @@ def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
             rate = args.episodes / np.median(m["seconds"])
             same = "yes" if m["success"] == ref else "no"
             lines.append(f"| {method} | {mode} | {rate:.2f} | {rate / base:.2f} | {same} |")
-    lines += ["", "| method | old s / epoch | new s / epoch | new / old | steps / epoch |"]
-    lines += ["|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| method | old s / epoch | new s / epoch | new / old | steps / epoch | first-batch loss"
+        " and gradient norm, relative difference | epoch losses, largest difference |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for method, n in new["train"].items():
         o = old["train"][method]
         so, sn = np.median(o["epoch_seconds"]), np.median(n["epoch_seconds"])
         diff = max(abs(a - b) for a, b in zip(o["epoch_loss"], n["epoch_loss"]))
+        rel_l = abs(o["first_loss"] - n["first_loss"]) / abs(o["first_loss"])
+        rel_g = abs(o["first_grad_norm"] - n["first_grad_norm"]) / abs(o["first_grad_norm"])
         lines.append(
-            f"| {method} | {so:.2f} | {sn:.2f} | {sn / so:.3f} | {n['steps_per_epoch']} "
-            f"(epoch losses differ by at most {diff:.1e}) |"
+            f"| {method} | {so:.2f} | {sn:.2f} | {sn / so:.3f} | {n['steps_per_epoch']} | "
+            f"{rel_l:.1e}, {rel_g:.1e} | {diff:.1e} |"
         )
     if "mp1" in new["train"] and "dp3" in new["train"]:
         ratio = np.median(new["train"]["mp1"]["epoch_seconds"]) / np.median(
             new["train"]["dp3"]["epoch_seconds"]
         )
         lines += ["", f"MP1's training step / DP3's (new): {ratio:.2f}."]
+    lines += [
+        "",
+        "Epoch losses drift apart after the first step: the new code's fused AdamW rounds "
+        "differently (equal to rounding, not bitwise); the first batch's loss and gradient at "
+        "the same weights are the comparison that holds the objectives equal.",
+    ]
     if whole:
         lines += ["", "| method | whole run old s | new s | new / old |", "|---|---|---|---|"]
         for method, (a, b) in whole.items():
@@ -128,7 +140,13 @@ def main() -> None:
     ap.add_argument("--task", default="door-open")
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--reps", type=int, default=3)
-    ap.add_argument("--whole", action="store_true", help="also time whole cpu-profile runs")
+    ap.add_argument(
+        "--whole",
+        nargs="*",
+        default=None,
+        metavar="METHOD",
+        help="also time whole cpu-profile runs (of these methods; none: all)",
+    )
     ap.add_argument("--data", default=os.environ.get("MP1BENCH_DATA", "data"))
     ap.add_argument("--out", default=str(ROOT / "results" / "run_cost_cpu.md"))
     args = ap.parse_args()
@@ -151,8 +169,8 @@ def main() -> None:
             }
             old, new = probe(base, job), probe(ROOT, job)
             whole = {}
-            if args.whole:
-                for m in args.train_methods:
+            if args.whole is not None:
+                for m in args.whole or args.train_methods:
                     whole[m] = (
                         whole_run(base, m, args.task, job["data"]),
                         whole_run(ROOT, m, args.task, job["data"]),

@@ -37,6 +37,9 @@ def select_gl_backend() -> str:
     mujoco is already imported or MUJOCO_GL is set, nothing changes. Returns the backend name
     in effect ("" when none was found; rendering will then raise UserError).
     """
+    # Mesa's software rasteriser (llvmpipe) renders a 128 x 128 depth image faster on one
+    # thread than on several, and runs of a sweep each have one core; a user's setting wins
+    os.environ.setdefault("LP_NUM_THREADS", "1")
     current = os.environ.get("MUJOCO_GL")
     if current:
         return current.lower()
@@ -76,8 +79,12 @@ def import_mujoco() -> Any:
 class DepthCamera:
     """Render metric depth from one named camera of a MuJoCo model and expose its pose."""
 
-    def __init__(self, model: Any, camera: str, height: int = 128, width: int = 128) -> None:
-        """Create an offscreen depth renderer for `camera`.
+    def __init__(
+        self, model: Any, camera: str, height: int = 128, width: int = 128, samples: int = 0
+    ) -> None:
+        """Create an offscreen depth renderer for `camera` with `samples` multisamples (the
+        model's default is 4; depth is read from the resolved buffer, where multisampling
+        changes nothing measured but costs a fifth of the render).
 
         Raises UserError naming the system package to install when no headless OpenGL
         context can be created, and for an unknown camera name.
@@ -91,6 +98,8 @@ class DepthCamera:
         self.camera = camera
         self.cam_id = int(cam_id)
         self.fovy = float(model.cam_fovy[cam_id])
+        before = int(model.vis.quality.offsamples)
+        model.vis.quality.offsamples = int(samples)  # read when the offscreen buffer is made
         try:
             self._renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:
@@ -103,6 +112,8 @@ class DepthCamera:
             raise UserError(
                 f"headless rendering failed {why} ({type(exc).__name__}: {exc}); {_INSTALL_HINT}"
             ) from exc
+        finally:
+            model.vis.quality.offsamples = before
         self._renderer.enable_depth_rendering()
 
     def render(self, data: Any) -> np.ndarray:

@@ -73,3 +73,43 @@ def test_demos_command_writes_successful_episodes_once(tmp_path, monkeypatch, ca
     monkeypatch.setattr(demos, "record_episode", fail)
     assert main(args) == 0
     assert path.stat().st_mtime_ns == stamp
+
+
+@pytest.mark.slow
+def test_single_sample_depth_equals_the_multisampled_default():
+    """DepthCamera renders without multisampling (a fifth faster): the same depth, frame for
+    frame, as the model's default 4 samples, along an expert episode of two tasks."""
+    from mp1bench.envs.render import DepthCamera
+
+    for task in ("door-open", "pick-place"):
+        env = SUITE.make_env(task, seed=5, num_points=128)
+        expert = SUITE.expert(task)
+        info = SUITE.task_info(task)
+        mw = env.unwrapped_mw
+        four = DepthCamera(mw.model, info.camera, 128, 128, samples=4)
+        try:
+            obs, _ = env.reset(seed=5)
+            for _ in range(40):
+                np.testing.assert_array_equal(env._camera.render(mw.data), four.render(mw.data))
+                obs, *_ = env.step(expert(env, obs))
+        finally:
+            four.close()
+            env.close()
+
+
+@pytest.mark.slow
+def test_early_stop_and_skipped_renders_keep_the_experts_outcomes():
+    from mp1bench.data.demos import eval_seed
+    from mp1bench.evaluate import expert_actor, rollout
+
+    env = SUITE.make_env("drawer-close", seed=1, num_points=64)
+    act = expert_actor(env, SUITE.expert("drawer-close"))
+    seeds = [eval_seed(0, e) for e in range(3)]
+    try:
+        fast = rollout(env, act, seeds, 1, "any")
+        env.can_skip_observe = False
+        full = rollout(env, act, seeds, 1, "any", early_stop=False)
+    finally:
+        env.close()
+    assert fast.success == full.success == [True] * 3
+    assert fast.success_step == full.success_step and max(fast.steps) < 200 == min(full.steps)

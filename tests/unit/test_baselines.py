@@ -16,15 +16,17 @@ SHAPES = Shapes(num_points=32, agent_pos_dim=3, action_dim=2)
 TINY = dict(down_dims=(16, 32), time_embed_dim=16, point_dim=16, state_sizes=(16, 16))
 STEPS = {"dp3": 150, "simple_dp3": 150, "flowpolicy": 400, "mp1": 400}
 # Every policy must cut the error of its sampled actions at least 10x. DP3 and Simple DP3 do
-# so by 150 steps (over 100x). Two do not, measured, and are kept visible as strict xfails:
-# FlowPolicy's self-consistency target reaches the data only through the draws whose r hits a
-# segment end, so its error falls from the segment ends backwards: about 5x by 400-1000 steps
-# at this size, 7-7.5x with down_dims (64, 128) at 400-800 steps (lr 3e-3, cosine, batch 64,
-# delta 0.1, one segment changed nothing). MP1 at one step plateaus at 3.5-4.7x here (lr 1e-3
-# or 3e-3, 400-800 steps, with or without
-# guidance, dispersive term, adaptive weight, wider time sampling, time scale 1/10/100/1000),
-# while its own 2- and 4-step samples reach 7-8.5x: the long interval (r=0, t=1) that one-step
-# sampling uses is learnt last. That is a measured shortfall, kept visible as a strict xfail.
+# so by 150 steps (over 100x): they predict the clean sample, which here ignores the noise.
+# The one-step methods predict a velocity, so their output must carry the noise through with
+# unit gain (u(z, 0, 1 | c) = z - x_c for a condition with one action sequence x_c): slower to
+# learn. MP1 in its released forms (raw times, two summed time encoders, the dispersive max's
+# gradient) reaches 4.3x at 400 steps, 9.8x at 1000 and 18x at 2000, its du/dz moving towards
+# the identity (`python benchmarks/meanflow_one_step.py`); the forms before the fidelity fixes
+# stayed at 3-4x even at 2000 steps. At 1500 steps (17x, 80 s: too long for the test run) a
+# few of its one-step actions still leave the data's range by more than the 5% margin. So MP1
+# stays a strict xfail at 400 steps, a measured shortfall of a short run, not of one-step
+# sampling. FlowPolicy's self-consistency target reaches the data only through the draws whose
+# r hits a segment end: about 4-5x by 400-1000 steps, 7-7.5x with down_dims (64, 128).
 MIN_DROP = 10.0
 
 
@@ -61,7 +63,7 @@ def action_error(policy, data: dict[str, torch.Tensor]) -> tuple[float, torch.Te
 
 
 SHORTFALL = pytest.mark.xfail(
-    strict=True, reason="measured: one-step error falls 3.5-7.5x in a short run, not 10x (above)"
+    strict=True, reason="measured: one-step error falls 4-5x in 400 steps, not 10x (above)"
 )
 
 

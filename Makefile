@@ -7,7 +7,7 @@ PROFILE ?= cpu
 EXECUTOR ?= local
 JOBS ?= 1
 
-.PHONY: venv test lint demo bench clean table1 ablations curves
+.PHONY: venv test lint demo bench bench-run-cost clean table1 ablations curves
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -39,6 +39,13 @@ bench: $(STAMP)
 	$(PY) benchmarks/latency.py
 	$(PY) benchmarks/obs_pipeline.py
 	$(PY) benchmarks/fast_path.py
+	$(PY) benchmarks/train_profile.py
+
+# Run cost against a starting commit (BASELINE=<git revision>), on the weights of the finished
+# cpu-profile door-open runs under results/ (run `make demo` first).
+BASELINE ?= HEAD~1
+bench-run-cost: $(STAMP)
+	$(PY) benchmarks/run_cost.py --baseline $(BASELINE) --weights results --whole mp1 dp3
 
 clean:
 	rm -rf $(VENV) build *.egg-info

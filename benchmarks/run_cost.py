@@ -2,6 +2,7 @@
 
 The starting commit is checked out in a git worktree; both versions are measured by the same
 probe (`benchmarks/_run_cost_probe.py`) in their own processes, one thread, one at a time,
+alternating old, new, old, new (a shared host's speed drifts by tens of percent over minutes),
 with the same weights (EMA weights of finished cpu-profile runs) and the same seeds:
 - evaluation episodes per second on one task: the starting commit's evaluation; the current
   code sequential (no early stop, every frame rendered), with early stop and skipped renders,
@@ -69,6 +70,30 @@ def probe(root: Path, args: dict) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def merge(runs: list[dict]) -> dict:
+    """Return one probe result of several one-rep probe results (their timings pooled)."""
+    out = runs[0]
+    for other in runs[1:]:
+        for method, modes in other["eval"].items():
+            for mode, m in modes.items():
+                out["eval"][method][mode]["seconds"] += m["seconds"]
+        for method, t in other["train"].items():
+            out["train"][method]["epoch_seconds"] += t["epoch_seconds"]
+            out["train"][method]["epoch_loss"] += t["epoch_loss"]
+    return out
+
+
+def interleaved(base: Path, job: dict, reps: int) -> tuple[dict, dict]:
+    """Return (old, new) probe results of `reps` one-rep probes taken old, new, old, new, ...
+    so that a machine whose speed drifts (shared hosts) biases neither version."""
+    one = {**job, "reps": 1}
+    old, new = [], []
+    for _ in range(reps):
+        old.append(probe(base, one))
+        new.append(probe(ROOT, one))
+    return merge(old), merge(new)
+
+
 def whole_run(root: Path, method: str, task: str, data: str) -> float:
     with tempfile.TemporaryDirectory() as results:
         start = time.perf_counter()
@@ -82,7 +107,8 @@ def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
     lines = [
         f"# Run cost at the cpu profile: {args.baseline} (old) against the working tree (new)",
         "",
-        f"One thread, one measurement at a time, median of {args.reps}; task {args.task}, "
+        f"One thread, one measurement at a time, old and new interleaved, median of {args.reps}; "
+        f"task {args.task}, "
         f"{args.episodes} evaluation episodes on the same EMA weights and seeds.",
         "",
         "| method | evaluation | episodes / s | x old | same success as new sequential |",
@@ -167,7 +193,7 @@ def main() -> None:
                 "reps": args.reps,
                 "train_methods": args.train_methods,
             }
-            old, new = probe(base, job), probe(ROOT, job)
+            old, new = interleaved(base, job, args.reps)
             whole = {}
             if args.whole is not None:
                 for m in args.whole or args.train_methods:

@@ -33,7 +33,7 @@ def test_plugin_listed_and_configurable(installed_plugin):
     assert listing.returncode == 0, listing.stderr
     assert "example_bc" in listing.stdout
     config = subprocess.run(
-        [*CLI, "config", "example_bc", "mid_blocks=2"], capture_output=True, text=True
+        [*CLI, "config", "example_bc", "mid_blocks=2", "--json"], capture_output=True, text=True
     )
     assert config.returncode == 0, config.stderr
     assert '"mid_blocks": 2' in config.stdout

@@ -9,7 +9,8 @@ import pytest
 
 from mp1bench.report import paper, protocols, stats
 
-SEED = Path("/work/shared/seeds/000_85e9758b5b71d770.txt")
+# the paper source sits in shared/ beside the repository (skipped where it is absent)
+SEED = Path(__file__).resolve().parents[3] / "shared" / "seeds" / "000_85e9758b5b71d770.txt"
 WEIGHTS = {"adroit-hammer": 1, "adroit-door": 1, "adroit-pen": 1, "easy": 21, "medium": 4,
            "hard": 4, "very_hard": 5}
 

@@ -36,10 +36,11 @@ METHODS = ("mp1", "dp3", "simple_dp3", "flowpolicy")
 def find_weights(results: Path, methods: list[str], task: str) -> dict[str, str]:
     """Return {method: final.pt} of finished cpu-profile runs of `task` under `results`."""
     found = {}
-    for summary in sorted(results.glob("runs/*/summary.json")):
+    for summary in sorted(results.glob("records/*/summary.json")):
         s = json.loads(summary.read_text())
         if s["method"] in methods and s["task"] == task and s["profile"] == "cpu":
-            found.setdefault(s["method"], str((summary.parent / "final.pt").resolve()))
+            final = results / "runs" / summary.parent.name / "final.pt"
+            found.setdefault(s["method"], str(final.resolve()))
     missing = [m for m in methods if m not in found]
     if missing:
         sys.exit(f"run_cost: no finished cpu-profile {task} run of {missing} under {results}")

@@ -1,12 +1,14 @@
-"""The results store: results/runs/<run_id>/{spec.json, evals.jsonl, summary.json, ckpt.pt};
-every write is atomic, so a crash leaves either the old file or the new one."""
+"""The results store. A run's records (spec.json, evals.jsonl, evals/<variant>.jsonl,
+summary.json, error.json, where.jsonl, train_log.jsonl) live in <root>/records/<run_id>/, a
+folder meant to be committed; its weights (ckpt.pt, final.pt), lock and logger files in
+<root>/runs/<run_id>/, which is not. Every write is atomic, so a crash leaves either the old
+file or the new one."""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,24 +81,32 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
     return out
 
 
+RECORDS = "records"  # <root>/records/<run_id>/: what a report needs; committed
+WEIGHTS = "runs"  # <root>/runs/<run_id>/: checkpoints, final weights, lock, logger files
+
+
 @dataclass(frozen=True)
 class RunDir:
-    """The folder of one run and the names of the files in it."""
+    """The two folders of one run (its records and its weights) and the files in them."""
 
-    path: Path
+    path: Path  # the records folder
+    weights: Path  # the weights folder
 
     @classmethod
     def of(cls, run_id: str, root: str | Path | None = None) -> RunDir:
-        """Return the folder of `run_id` under <root>/runs."""
-        return cls(results_root(root) / "runs" / run_id)
+        """Return the folders of `run_id` under <root>/records and <root>/runs."""
+        base = results_root(root)
+        return cls(base / RECORDS / run_id, base / WEIGHTS / run_id)
 
     spec = property(lambda self: self.path / "spec.json")
     evals = property(lambda self: self.path / "evals.jsonl")
     train_log = property(lambda self: self.path / "train_log.jsonl")
     summary = property(lambda self: self.path / "summary.json")
     error = property(lambda self: self.path / "error.json")
-    ckpt = property(lambda self: self.path / "ckpt.pt")
+    where = property(lambda self: self.path / "where.jsonl")
     extra_evals = property(lambda self: self.path / "evals")
+    ckpt = property(lambda self: self.weights / "ckpt.pt")
+    final = property(lambda self: self.weights / "final.pt")
 
     @property
     def done(self) -> bool:
@@ -112,8 +122,8 @@ class RunDir:
 
     def save_checkpoint(self, state: dict[str, Any]) -> None:
         """Write a checkpoint atomically."""
-        self.path.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".ckpt.", suffix=".tmp")
+        self.weights.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=self.weights, prefix=".ckpt.", suffix=".tmp")
         os.close(fd)
         try:
             torch.save(state, tmp)
@@ -130,12 +140,3 @@ class RunDir:
             return torch.load(self.ckpt, map_location="cpu", weights_only=True)
         except Exception as exc:
             raise UserError(f"checkpoint {self.ckpt} is unreadable ({exc}); delete it") from exc
-
-
-def iter_runs(root: str | Path | None = None) -> Iterator[RunDir]:
-    """Yield every run folder under <root>/runs that has a spec.json."""
-    base = results_root(root) / "runs"
-    if base.exists():
-        for p in sorted(base.iterdir()):
-            if (p / "spec.json").exists():
-                yield RunDir(p)

@@ -26,7 +26,7 @@ from mp1bench.loggers import NullLogger, make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.policy import Shapes
-from mp1bench.store import RunDir, append_jsonl, read_json, write_json
+from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json
 
 log = logging.getLogger(__name__)
 
@@ -173,9 +173,7 @@ class Trainer:
             return read_json(self.run.summary)
         self._write_spec()
         self.run.error.unlink(missing_ok=True)
-        append_jsonl(
-            self.run.path / "where.jsonl", {**_where(), "time": datetime.now(UTC).isoformat()}
-        )
+        append_jsonl(self.run.where, {**_where(), "time": datetime.now(UTC).isoformat()})
         try:
             return self._train()
         except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
@@ -195,26 +193,66 @@ class Trainer:
 
     def reevaluate(self, name: str) -> dict[str, Any]:
         """Evaluate the finished run's EMA weights under this trainer's runtime settings (NFE,
-        DDIM steps) and append the record to evals/<name>.jsonl; an existing record is
-        returned instead. Raises UserError if the run has not finished."""
-        from mp1bench.store import read_jsonl
-
-        path = self.run.extra_evals / f"{name}.jsonl"
-        done = read_jsonl(path)
+        DDIM steps) and append the record to evals/<name>.jsonl; an existing record (a run
+        evaluates its experiments' variants when it finishes training) is returned instead.
+        Raises UserError if the run has not finished or its weights are not on this machine."""
+        done = read_jsonl(self.run.extra_evals / f"{name}.jsonl")
         if done:
             return done[0]
         rec = {**self.evaluate_final(), "name": name, "epoch": self.cfg.epochs}
-        append_jsonl(path, rec)
+        append_jsonl(self.run.extra_evals / f"{name}.jsonl", rec)
         return rec
+
+    def _evaluate_variants(self, model: Any) -> list[str]:
+        """Evaluate the EMA weights in memory under every inference-only variant of the
+        built-in experiments that hold this spec (runner.runtime_variants), writing
+        evals/<variant>.jsonl for each one not yet recorded; return the variant names. A
+        variant whose settings are the run's own takes the final evaluation's record (the same
+        weights, settings and per-episode seeds give the same record)."""
+        from mp1bench.runner import runtime_variants
+
+        variants = runtime_variants(self.spec)
+        final = [r for r in self.run.read_evals() if r["epoch"] == self.cfg.epochs]
+        for name, runtime in variants.items():
+            path = self.run.extra_evals / f"{name}.jsonl"
+            if read_jsonl(path):
+                continue
+            pcfg, cfg = configs_of(self.spec, list(runtime))
+            if final and to_dict(pcfg) == to_dict(self.pcfg) and to_dict(cfg) == to_dict(self.cfg):
+                rec = {**final[0], "reused": "final evaluation"}
+            else:
+                rec = self._evaluate_as(model, pcfg, cfg)
+            append_jsonl(path, {**rec, "name": name, "epoch": self.cfg.epochs})
+        return list(variants)
+
+    def _evaluate_as(self, model: Any, pcfg: Any, cfg: TrainConfig) -> dict[str, Any]:
+        """Return the evaluation record of `model`'s weights in a policy built with `pcfg`
+        and evaluated under `cfg` (inference-only settings of a variant)."""
+        policy = type(model)(pcfg, model.shapes)
+        policy.load_state_dict(model.state_dict())
+        policy.to(self.device)
+        own = self.pcfg, self.cfg
+        self.pcfg, self.cfg = pcfg, cfg
+        envs = self._make_envs(self._seeds()[0])
+        try:
+            return self._evaluate(policy, envs)
+        finally:
+            self.pcfg, self.cfg = own
+            for env in envs:
+                env.close()
 
     def evaluate_final(self, episodes: range | None = None) -> dict[str, Any]:
         """Return the evaluation record of the finished run's EMA weights on evaluation
         episodes `episodes` (default: the run's own, 0 .. eval_episodes - 1; other ranges
         draw other, still odd, env seeds). Nothing is written. Raises UserError if the run
         has not finished."""
-        final = self.run.path / "final.pt"
-        if not self.run.done or not final.exists():
+        final = self.run.final
+        if not self.run.done:
             raise UserError(f"run {self.spec.run_id} has not finished; train it first")
+        if not final.exists():
+            raise UserError(
+                f"run {self.spec.run_id} finished elsewhere: its weights {final} are not here"
+            )
         policy = self._setup()
         policy.load_state_dict(
             torch.load(final, map_location=self.device, weights_only=True)["ema"]
@@ -247,6 +285,7 @@ class Trainer:
             spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
         )
         store = read_store(store_path)
+        self.demo_digest = store.digest()
         self.dataset, normalizer = build_dataset(store, cfg)
         shapes = Shapes(
             num_points=cfg.num_points,
@@ -292,7 +331,7 @@ class Trainer:
             log.info("resuming %s from epoch %d", spec.run_id, start)
         evals = eval_epochs(cfg)
         recorded = {r["epoch"] for r in self.run.read_evals()}
-        logger = make_logger(cfg.logger, self.run.path, spec.run_id, to_dict(spec))
+        logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
         t0 = time.perf_counter() - wall_before
         envs: list[Any] = []
         bar = tqdm(
@@ -450,6 +489,7 @@ class Trainer:
     def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
         from mp1bench.profiles import load_profile
 
+        variants = self._evaluate_variants(model)
         records = self.run.read_evals()
         rates = [r["success_rate"] for r in records]
         top = sorted(rates, reverse=True)[:5]
@@ -471,6 +511,8 @@ class Trainer:
             "best": max(rates) if rates else float("nan"),
             "infer_ms_median": float(np.median([r["infer_ms_median"] for r in records])),
             "nfe": model.nfe,
+            "variants": variants,
+            "demo_digest": self.demo_digest,
             "n_params": sum(p.numel() for p in model.parameters()),
             "wall_s": wall,
             "device": str(self.device),
@@ -479,9 +521,7 @@ class Trainer:
             "policy_config": to_dict(self.pcfg),
             "train_config": to_dict(self.cfg),
         }
-        torch.save(
-            {"ema": model.state_dict(), "spec": to_dict(self.spec)}, self.run.path / "final.pt"
-        )
+        torch.save({"ema": model.state_dict(), "spec": to_dict(self.spec)}, self.run.final)
         write_json(self.run.summary, summary)
         self.run.ckpt.unlink(missing_ok=True)
         return summary

@@ -47,6 +47,7 @@ def _catalogue() -> dict[str, TaskInfo]:
             in_table1=True,
             crop_min=tuple(float(x) for x in known.pop("crop_min")),
             crop_max=tuple(float(x) for x in known.pop("crop_max")),
+            objects=tuple(known.pop("objects", ())),
             extra=row,
             **known,
         )

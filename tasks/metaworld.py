@@ -34,6 +34,7 @@ def _catalogue() -> dict[str, TaskInfo]:
     for name, entry in raw.get("tasks", {}).items():
         row = dict(defaults)
         row.update({"difficulty": entry} if isinstance(entry, str) else dict(entry))
+        row["objects"] = tuple(raw.get("objects", {}).get(name, ()))
         if row.get("difficulty") not in DIFFICULTIES:
             raise UserError(f"{CATALOGUE}: task {name!r} has difficulty {row.get('difficulty')!r}")
         known = {k: row.pop(k) for k in list(row) if k in _INFO_FIELDS}

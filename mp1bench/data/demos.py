@@ -112,12 +112,13 @@ def stale_reason(attrs: dict[str, Any], suite: Any, info: Any) -> str | None:
 
 
 def record_episode(
-    env: Any, expert: Any, env_seed: int, length: int
+    env: Any, expert: Any, env_seed: int, length: int, on_step: Any = None
 ) -> tuple[dict[str, np.ndarray], int, bool]:
     """Roll out `expert` for up to `length` steps from `env.reset(seed=env_seed)`.
 
     Returns ({"point_cloud", "agent_pos", "action"} stacked over the steps, number of steps
-    on which info["success"] was true, whether it was true on the last step).
+    on which info["success"] was true, whether it was true on the last step). `on_step(step,
+    info)`, when given, is called after every step (1, 2, ...).
     """
     obs, _ = env.reset(seed=env_seed)
     frames: dict[str, list[np.ndarray]] = {"point_cloud": [], "agent_pos": [], "action": []}
@@ -130,6 +131,8 @@ def record_episode(
         obs, _, terminated, truncated, info = env.step(action)
         last = bool(info.get("success", False))
         successes += last
+        if on_step is not None:
+            on_step(len(frames["action"]), info)
         if terminated or truncated:
             break
     return {k: np.stack(v).astype(np.float32) for k, v in frames.items()}, successes, last

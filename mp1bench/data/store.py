@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -41,6 +42,18 @@ class EpisodeStore:
     def n_steps(self) -> int:
         """Return the total number of time steps over all episodes."""
         return int(self.episode_ends[-1]) if len(self.episode_ends) else 0
+
+    def digest(self) -> str:
+        """Return the sha256 (16 hex digits) of the episodes' content: every array's dtype,
+        shape and bytes and the episode ends; attributes (versions, times) are left out, so
+        the same seed regenerated on another machine gives the same digest."""
+        h = hashlib.sha256()
+        for key in sorted(self.arrays):
+            arr = np.ascontiguousarray(self.arrays[key])
+            h.update(f"{key}:{arr.dtype.str}:{arr.shape}".encode())
+            h.update(arr.tobytes())
+        h.update(np.ascontiguousarray(self.episode_ends, dtype=np.int64).tobytes())
+        return h.hexdigest()[:16]
 
     def episode_bounds(self, i: int) -> tuple[int, int]:
         """Return (start, end) time indices of episode `i`."""

@@ -7,7 +7,12 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from mp1bench.envs.pointcloud import crop, depth_to_points, farthest_point_sample
+from mp1bench.envs.pointcloud import (
+    crop_mask,
+    depth_to_points,
+    farthest_point_indices,
+    farthest_point_sample,
+)
 from mp1bench.errors import UserError
 
 
@@ -19,7 +24,6 @@ class TaskInfo:
     suite: str
     difficulty: str  # easy | medium | hard | very_hard | adroit | outside_table1
     in_table1: bool
-    points: int
     episode_length: int
     camera: str
     crop_min: tuple[float, float, float]
@@ -28,11 +32,15 @@ class TaskInfo:
     action_dim: int
     success_rule: str  # "any" (success at any step) | "final" (goal achieved at the end)
     extra: dict[str, Any] = field(default_factory=dict)
+    # what the task is about, for `tasks check` and `show` (not part of a run's settings):
+    objects: tuple[str, ...] = ()  # MuJoCo bodies whose subtrees are the task's objects
+    robot: str = ""  # the MuJoCo body whose subtree is the robot
 
     def settings(self) -> dict[str, Any]:
-        """Return how the task is observed and scored (every field but its name, suite and
-        Table-1 grouping): part of every run id and checked against every demo store."""
-        skip = {"name", "suite", "difficulty", "in_table1", "extra"}
+        """Return how the task is observed and scored (every field but its name, suite,
+        Table-1 grouping and the bodies named for checks): part of every run id and checked
+        against every demo store."""
+        skip = {"name", "suite", "difficulty", "in_table1", "extra", "objects", "robot"}
         out = {k: v for k, v in self.__dict__.items() if k not in skip}
         out.update(self.extra)
         return to_plain(out)
@@ -116,6 +124,11 @@ class PointCloudEnv:
         self.episode_length = int(info.episode_length)
         self.crop_min = np.asarray(info.crop_min, dtype=np.float32)
         self.crop_max = np.asarray(info.crop_max, dtype=np.float32)
+        # boxes cut out of the crop box (catalogue `crop_out`: [[min xyz, max xyz], ...])
+        self.crop_out = [
+            (np.asarray(lo, dtype=np.float32), np.asarray(hi, dtype=np.float32))
+            for lo, hi in info.extra.get("crop_out", [])
+        ]
         self.steps = 0
         self._camera = DepthCamera(
             model,
@@ -145,7 +158,8 @@ class PointCloudEnv:
         camera = self._camera
         depth = camera.render(data)
         pos, mat = camera.pose(data)
-        points = crop(depth_to_points(depth, camera.fovy, pos, mat), self.crop_min, self.crop_max)
+        points = depth_to_points(depth, camera.fovy, pos, mat)
+        points = points[self._keep(points)]
         if len(points) == 0:
             raise UserError(f"the crop box of {self.task_info.name!r} holds no points")
         cloud = farthest_point_sample(points, self.num_points, seed=None)
@@ -153,6 +167,49 @@ class PointCloudEnv:
             "point_cloud": cloud.astype(np.float32),
             "agent_pos": np.asarray(self._agent_pos(), dtype=np.float32),
         }
+
+    def _keep(self, points: np.ndarray) -> np.ndarray:
+        """Return the mask of the points inside the crop box and outside every `crop_out` box."""
+        keep = crop_mask(points, self.crop_min, self.crop_max)
+        for lo, hi in self.crop_out:
+            keep &= ~crop_mask(points, lo, hi)
+        return keep
+
+    def labelled_clouds(self, sizes: tuple[int, ...]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Return {n: (cloud (n, 3), labels (n,))} of the current state for each point count n:
+        the cloud an env of n points observes now, and per point 0 for the rest (table, walls),
+        1 for the robot (TaskInfo.robot's subtree), 2 + i for TaskInfo.objects[i]'s subtree,
+        from MuJoCo's segmentation rendering through the same camera."""
+        data = self._sim_data()
+        camera = self._camera
+        pos, mat = camera.pose(data)
+        points = depth_to_points(camera.render(data), camera.fovy, pos, mat)
+        geoms = camera.segment(data).reshape(-1)
+        body_class = self._body_classes(camera.model)
+        labels = np.where(geoms >= 0, body_class[camera.model.geom_bodyid[geoms.clip(0)]], 0)
+        keep = self._keep(points)
+        points, labels = points[keep], labels[keep]
+        out = {}
+        for n in sizes:
+            idx = farthest_point_indices(points, int(n), seed=None)
+            out[int(n)] = (points[idx].astype(np.float32), labels[idx].astype(np.int16))
+        return out
+
+    def _body_classes(self, model: Any) -> np.ndarray:
+        """Return (nbody,) int16: 2 + i in objects[i]'s subtree, 1 in the robot's, else 0."""
+        names = [model.body(i).name for i in range(model.nbody)]
+        roots = {self.task_info.robot: 1} if self.task_info.robot else {}
+        roots.update({name: 2 + i for i, name in enumerate(self.task_info.objects)})
+        unknown = sorted(set(roots) - set(names))
+        if unknown:
+            raise UserError(f"{self.task_info.name}: no body named {', '.join(unknown)}")
+        out = np.zeros(model.nbody, dtype=np.int16)
+        for body in range(1, model.nbody):
+            b = body
+            while b > 0 and names[b] not in roots:
+                b = int(model.body_parentid[b])
+            out[body] = roots.get(names[b], 0) if b > 0 else 0
+        return out
 
     can_skip_observe = True  # step(action, observe=False) skips the render (obs is None)
 

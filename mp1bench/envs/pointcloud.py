@@ -33,12 +33,16 @@ def depth_to_points(
     return world.astype(np.float32, copy=False)
 
 
-def crop(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:
-    """Return the rows of `points` (M, 3) inside the closed box [lo, hi] on every axis."""
+def crop_mask(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:
+    """Return the (M,) bool mask of the rows of `points` inside the closed box [lo, hi]."""
     lo_a = np.asarray(lo, dtype=points.dtype)
     hi_a = np.asarray(hi, dtype=points.dtype)
-    keep = np.all((points >= lo_a) & (points <= hi_a), axis=1)
-    return points[keep]
+    return np.all((points >= lo_a) & (points <= hi_a), axis=1)
+
+
+def crop(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:
+    """Return the rows of `points` (M, 3) inside the closed box [lo, hi] on every axis."""
+    return points[crop_mask(points, lo, hi)]
 
 
 def farthest_point_sample(points: np.ndarray, n: int, seed: int | None = 0) -> np.ndarray:
@@ -48,17 +52,21 @@ def farthest_point_sample(points: np.ndarray, n: int, seed: int | None = 0) -> n
     kept and the rows are repeated cyclically (0, 1, ..., M-1, 0, 1, ...) up to n, so the
     output shape never depends on the scene. Raises ValueError for an empty cloud or n < 1.
     """
+    return points[farthest_point_indices(points, n, seed)]
+
+
+def farthest_point_indices(points: np.ndarray, n: int, seed: int | None = 0) -> np.ndarray:
+    """Return the (n,) int64 row indices `farthest_point_sample` takes (same rules)."""
     m = len(points)
     if n < 1:
         raise ValueError(f"farthest_point_sample needs n >= 1, got {n}")
     if m == 0:
         raise ValueError("farthest_point_sample got an empty point cloud")
     if m <= n:
-        idx = np.arange(n) % m
-        return points[idx]
+        return np.arange(n) % m
     start = 0 if seed is None else int(np.random.default_rng(seed).integers(m))
     height = 5 if m > 4096 else 3
     idx = fpsample.bucket_fps_kdline_sampling(
         np.ascontiguousarray(points[:, :3], dtype=np.float32), n, h=height, start_idx=start
     )
-    return points[np.asarray(idx, dtype=np.int64)]
+    return np.asarray(idx, dtype=np.int64)

@@ -121,13 +121,28 @@ class DepthCamera:
         self._renderer.update_scene(data, camera=self.cam_id)
         return np.asarray(self._renderer.render(), dtype=np.float32)
 
+    def segment(self, data: Any) -> np.ndarray:
+        """Return the (H, W) int32 id of the geom seen at each pixel of the current state of
+        `data` (-1 where no geom is), from a segmentation renderer opened on first use."""
+        import mujoco
+
+        if getattr(self, "_segmenter", None) is None:
+            height, width = self._renderer.height, self._renderer.width
+            self._segmenter = mujoco.Renderer(self.model, height, width)
+            self._segmenter.enable_segmentation_rendering()
+        self._segmenter.update_scene(data, camera=self.cam_id)
+        seg = np.asarray(self._segmenter.render())  # (H, W, 2): object id, object type
+        is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        return np.where(is_geom, seg[..., 0], -1).astype(np.int32)
+
     def pose(self, data: Any) -> tuple[np.ndarray, np.ndarray]:
         """Return the camera's world position (3,) and rotation matrix (3, 3) in `data`."""
         return data.cam_xpos[self.cam_id].copy(), data.cam_xmat[self.cam_id].reshape(3, 3).copy()
 
     def close(self) -> None:
         """Free the GL context (safe to call twice)."""
-        renderer = getattr(self, "_renderer", None)
-        if renderer is not None:
-            renderer.close()
-            self._renderer = None
+        for name in ("_renderer", "_segmenter"):
+            renderer = getattr(self, name, None)
+            if renderer is not None:
+                renderer.close()
+                setattr(self, name, None)

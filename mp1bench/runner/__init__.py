@@ -113,6 +113,26 @@ def expand(
     return out
 
 
+def runtime_variants(spec: RunSpec) -> dict[str, tuple[str, ...]]:
+    """Return {variant: runtime settings} of every inference-only variant (NFE, DDIM steps) of
+    every built-in experiment whose grid holds `spec` at the spec's profile: the variants a run
+    evaluates right after training, while its weights are in memory. Raises UserError if two
+    experiments give one variant name different settings."""
+    from mp1bench.errors import UserError
+
+    out: dict[str, tuple[str, ...]] = {}
+    for name in experiment_names():
+        exp = expand(name, [spec.task], [spec.method], [spec.seed], profile=spec.profile)
+        for job in exp.jobs:
+            if not job.runtime or job.spec.run_id != spec.run_id:
+                continue
+            if out.setdefault(job.variant, job.runtime) != job.runtime:
+                raise UserError(
+                    f"variant {job.variant!r} has settings {out[job.variant]} and {job.runtime}"
+                )
+    return out
+
+
 def _fmt(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.config import TrainConfig, apply_overrides
-from mp1bench.store import read_json, read_jsonl, results_root
+from mp1bench.store import RECORDS, read_json, read_jsonl, results_root
 from mp1bench.train import eval_epochs
 
 
@@ -39,7 +39,7 @@ def calibrate(results: str | Path | None = None) -> Calibration:
     sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0, 0.0])
     per_task: dict[tuple[str, str, str], list[float]] = defaultdict(lambda: [0.0, 0.0])
     cal = Calibration()
-    base = results_root(results) / "runs"
+    base = results_root(results) / RECORDS
     for summary_path in sorted(base.glob("*/summary.json")) if base.exists() else []:
         try:
             summ = read_json(summary_path)

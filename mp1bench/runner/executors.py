@@ -46,20 +46,20 @@ class RunJob(submitit.helpers.Checkpointable):
         from mp1bench.train import Preempted, Trainer
 
         spec = self.job.spec
-        runtime = list(self.job.runtime)
-        if self.threads:
-            runtime.append(f"num_threads={self.threads}")
+        threads = [f"num_threads={self.threads}"] if self.threads else []
         run = RunDir.of(spec.run_id, self.results)
         out: dict[str, Any] = {"run_id": spec.run_id, "variant": self.job.variant}
+        where = {"results": self.results, "data": self.data, "progress": False}
         try:
-            with run_lock(run.path):
-                trainer = Trainer(
-                    spec, results=self.results, data=self.data, runtime=runtime, progress=False
-                )
+            with run_lock(run.weights):
+                # an inference-only variant of a run not trained yet trains it first (which
+                # evaluates the variant); the base run never trains under the variant's settings
+                if not self.job.runtime or not run.done:
+                    Trainer(spec, runtime=threads, **where)()
                 if self.job.runtime:
-                    trainer.reevaluate(self.job.variant)
-                else:
-                    trainer()
+                    Trainer(spec, runtime=[*self.job.runtime, *threads], **where).reevaluate(
+                        self.job.variant
+                    )
             out["status"] = "done"
         except RunBusy as exc:
             out.update(status="busy", error=str(exc))

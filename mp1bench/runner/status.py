@@ -27,7 +27,7 @@ def job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
             return {**row, "state": "done", "success": recs[0]["success_rate"]}
     elif run.done:
         return {**row, "state": "done", "success": read_json(run.summary)["top5_mean"]}
-    if is_locked(run.path):
+    if is_locked(run.weights):
         return {**row, "state": "running"}
     if run.error.exists() and not job.runtime:
         return {**row, "state": "failed", "error": read_json(run.error).get("error", "")}

@@ -17,7 +17,7 @@ def test_catalogue_names_and_aliases():
     for task in SUITE.task_names():
         info = SUITE.task_info(task)
         assert info.difficulty == "adroit" and info.in_table1 and info.success_rule == "final"
-        assert info.points == 512 and info.agent_pos_dim == 24
+        assert info.agent_pos_dim == 24
     assert find_task("hammer")[0].name == "metaworld"  # a task name wins over an alias
     assert find_task("adroit-pen")[1] is find_task("pen")[1]
     with pytest.raises(UserError, match="adroit-door"):

@@ -18,7 +18,7 @@ def test_tensorboard_mirrors_losses_and_evaluations(tmp_path, data_root):
     assert main(args) == 0
     spec, *_ = resolve("mp1", "reach", 0, "smoke")  # logger= is not part of the run id
     run = RunDir.of(spec.run_id, tmp_path)
-    events = EventAccumulator(str(run.path / "tensorboard"))
+    events = EventAccumulator(str(run.weights / "tensorboard"))
     events.Reload()
     evals = read_jsonl(run.evals)
     rates = events.Scalars("eval/success_rate")

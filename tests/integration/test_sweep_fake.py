@@ -148,5 +148,5 @@ def test_sweep_through_submitit_local_cluster(fake_plugin, tmp_path):
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert "4 done" in out
-    summaries = [json.loads(p.read_text()) for p in results.glob("runs/*/summary.json")]
+    summaries = [json.loads(p.read_text()) for p in results.glob("records/*/summary.json")]
     assert len(summaries) == 4 and {s["task"] for s in summaries} == {"fake-reach"}

@@ -80,9 +80,31 @@ def test_smoke_run_resumes_after_sigkill(tmp_path, data_root):
     summary = json.loads(run.summary.read_text())
     assert summary["profile"] == "smoke" and summary["eval_episodes"] == 2
     assert json.loads(run.spec.read_text())["run_id"] == spec.run_id
-    assert not run.ckpt.exists() and (run.path / "final.pt").exists()
+    assert not run.ckpt.exists() and run.final.exists()
     # a finished run is not trained again
     assert main([*args]) == 0
+    check_variants(spec, results, data_root, summary)
+
+
+def _outcome(rec):
+    return {k: rec[k] for k in ("seeds", "success", "success_step", "steps", "mean_reward")}
+
+
+def check_variants(spec, results, data_root, summary):
+    """The run evaluated ablations' NFE variants of its spec while its weights were in
+    memory: nfe=1 (its own setting) took the final evaluation's record, and each record
+    equals an evaluation of the saved weights under the variant's settings."""
+    from mp1bench.train import Trainer
+
+    run = RunDir.of(spec.run_id, results)
+    assert sorted(summary["variants"]) == ["nfe=1", "nfe=10", "nfe=2", "nfe=4"]
+    final = read_jsonl(run.evals)[-1]
+    reused = read_jsonl(run.extra_evals / "nfe=1.jsonl")[0]
+    assert reused["reused"] == "final evaluation" and _outcome(reused) == _outcome(final)
+    for name in ("nfe=1", "nfe=2"):
+        fresh = Trainer(spec, results, data_root, runtime=[name], progress=False).evaluate_final()
+        assert _outcome(fresh) == _outcome(read_jsonl(run.extra_evals / f"{name}.jsonl")[0])
+        assert fresh["nfe"] == int(name.split("=")[1])
 
 
 def test_nan_loss_writes_error_json(tmp_path, data_root, monkeypatch, capsys):

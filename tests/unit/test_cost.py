@@ -10,7 +10,7 @@ from mp1bench.runner.cost import calibrate, estimate
 
 
 def write_run(root, name, method, task, wall_s, steps, evals):
-    run = root / "runs" / name
+    run = root / "records" / name
     run.mkdir(parents=True)
     summary = {"method": method, "task": task, "profile": "cpu", "wall_s": wall_s, "steps": steps}
     (run / "summary.json").write_text(json.dumps(summary))

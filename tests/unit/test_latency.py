@@ -40,7 +40,13 @@ def tiny(method: str, **extra) -> torch.nn.Module:
 
 def test_measure_latency_columns():
     rows = measure_latency(
-        METHODS, size="smoke", warmup=1, reps=3, train=True, train_reps=1, num_points=32,
+        METHODS,
+        size="smoke",
+        warmup=1,
+        reps=3,
+        train=True,
+        train_reps=1,
+        num_points=32,
         policy_overrides=TINY,
     )
     assert [r["method"] for r in rows] == METHODS
@@ -91,9 +97,7 @@ def test_fast_path_equals_plain_path(method):
     again = policy.predict_action(obs, generator=torch.Generator().manual_seed(5))
     torch.testing.assert_close(again, plain)  # the buffer is refilled, not reused stale
     noise = torch.randn(3, SHAPES.horizon, SHAPES.action_dim)
-    torch.testing.assert_close(
-        policy.predict_action(obs, noise=noise), _plain(policy, obs, noise)
-    )
+    torch.testing.assert_close(policy.predict_action(obs, noise=noise), _plain(policy, obs, noise))
     other = random_batch(SHAPES, 2, "cpu")  # another batch size: the plain path
     assert policy.predict_action(other).shape == (2, SHAPES.n_action_steps, SHAPES.action_dim)
     policy.disable_fast_inference()
@@ -124,8 +128,10 @@ def test_generator_on_another_device():
     obs = random_batch(SHAPES, 2, "cuda")
     out = policy.predict_action(obs, generator=torch.Generator().manual_seed(0))
     ref = policy.predict_action(
-        obs, noise=torch.randn(2, SHAPES.horizon, SHAPES.action_dim,
-                               generator=torch.Generator().manual_seed(0)).cuda()
+        obs,
+        noise=torch.randn(
+            2, SHAPES.horizon, SHAPES.action_dim, generator=torch.Generator().manual_seed(0)
+        ).cuda(),
     )
     torch.testing.assert_close(out, ref)
     gpu = torch.Generator(device="cuda").manual_seed(0)
@@ -147,13 +153,21 @@ def test_cuda_graph_equals_plain_path(method):
 
 def test_estimate_sweep_cost():
     def job(method, epochs=16, every=4, episodes=10):
-        train = {"epochs": epochs, "eval_every": every, "eval_episodes": episodes,
-                 "n_demos": 10, "batch_size": 32}
+        train = {
+            "epochs": epochs,
+            "eval_every": every,
+            "eval_episodes": episodes,
+            "n_demos": 10,
+            "batch_size": 32,
+        }
         return SimpleNamespace(spec=SimpleNamespace(method=method, train=train))
 
     jobs = [job("mp1"), job("mp1"), job("dp3"), job("other")]
     cost = estimate_sweep_cost(
-        jobs, {"mp1": 100.0, "dp3": 60.0}, {"mp1": 36.0, "dp3": 360.0}, steps_per_epoch=60,
+        jobs,
+        {"mp1": 100.0, "dp3": 60.0},
+        {"mp1": 36.0, "dp3": 360.0},
+        steps_per_epoch=60,
         device="test cpu",
     )
     mp1 = cost["per_method"]["mp1"]

@@ -69,7 +69,7 @@ def _rate(*key) -> float:
 
 
 def _write_run(results, job) -> None:
-    run = results / "runs" / job.spec.run_id
+    run = results / "records" / job.spec.run_id
     s = job.spec
     if job.runtime:
         rate = _rate(s.run_id, job.variant)

@@ -11,8 +11,15 @@ from mp1bench.report import paper, protocols, stats
 
 # the paper source sits in shared/ beside the repository (skipped where it is absent)
 SEED = Path(__file__).resolve().parents[3] / "shared" / "seeds" / "000_85e9758b5b71d770.txt"
-WEIGHTS = {"adroit-hammer": 1, "adroit-door": 1, "adroit-pen": 1, "easy": 21, "medium": 4,
-           "hard": 4, "very_hard": 5}
+WEIGHTS = {
+    "adroit-hammer": 1,
+    "adroit-door": 1,
+    "adroit-pen": 1,
+    "easy": 21,
+    "medium": 4,
+    "hard": 4,
+    "very_hard": 5,
+}
 
 
 def test_top5_final_best():
@@ -85,12 +92,16 @@ def test_paper_cells_match_the_seed_text():
     assert "FlowPolicy & AAAI'25  & 1  &98$\\pm${1} &61$\\pm${2}& 54$\\pm${4}" in text
     assert paper.paper_text("table1", "flowpolicy", "adroit-door") == "61±2"
     assert "5.25$\\pm${2.5}" in text and paper.paper_text("table1", "dp", "hard") == "5.25±2.5"
-    assert "72.6$\\pm$3.0" in text and paper.paper_text("flow_ratio", "0 (r = t)", "average") \
-        == "72.6±3.0"
+    assert (
+        "72.6$\\pm$3.0" in text
+        and paper.paper_text("flow_ratio", "0 (r = t)", "average") == "72.6±3.0"
+    )
     assert "6.8}$\\pm${0.1}" in text
     assert paper.paper_text("inference", "mp1", "average") == "6.8±0.1"
-    assert "50.7$\\pm$7.6" in text and paper.paper_text("dispersive", "-Loss_dis", "push") \
-        == "50.7±7.6"
+    assert (
+        "50.7$\\pm$7.6" in text
+        and paper.paper_text("dispersive", "-Loss_dis", "push") == "50.7±7.6"
+    )
     flow = paper.load_paper().query("table == 'flow_ratio'")
     assert set(flow.method) == {"0 (r = t)", "0.25", "0.50", "0.75", "1.0"}
     assert flow.note.str.contains("share_r_equals_t = 1 - 0 = 1").any()

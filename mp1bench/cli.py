@@ -78,6 +78,56 @@ def _cmd_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tasks_check(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mp1bench import registry
+    from mp1bench.envs.check import check_tasks, format_checks, to_json
+    from mp1bench.store import write_atomic, write_json
+
+    tasks = _split(args.tasks) or [
+        t for s in registry.all_suites().values() for t in s.task_names()
+    ]
+    tasks = [registry.find_task(t)[1].name for t in tasks]  # unknown names fail here, at once
+    checks, ref_s = check_tasks(tasks, args.episodes, args.vis_episodes, progress=True)
+    table = format_checks(checks, ref_s)
+    print(table, end="")
+    if args.out:
+        out = Path(args.out)
+        write_atomic(out.with_suffix(".md"), table.encode())
+        write_json(out.with_suffix(".json"), to_json(checks, ref_s, args.episodes))
+        print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}")
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mp1bench import registry
+    from mp1bench.envs.show import figure_task, figure_tasks
+
+    if args.table1:
+        names = [
+            t
+            for s in registry.all_suites().values()
+            for t in s.task_names()
+            if s.task_info(t).in_table1
+        ]
+        out = figure_tasks(names, args.points, Path(args.out or "docs/tasks.png"))
+    else:
+        if not args.task:
+            raise UserError("show: name a TASK, or give --table1 for every Table-1 task")
+        name = registry.find_task(args.task)[1].name
+        out = figure_task(name, args.points, Path(args.out or f"{name}.png"), args.seed)
+    print(f"wrote {out}")
+    return 0
+
+
+def _split(items: Sequence[str] | None) -> list[str]:
+    """Return list arguments given as `a b`, `a,b` or both, flattened."""
+    return [x for item in items or [] for x in item.split(",") if x]
+
+
 def _cmd_demos(args: argparse.Namespace) -> int:
     from mp1bench.data.demos import generate_demos
 
@@ -377,6 +427,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="the fast inference path")
     p.add_argument("--results", default=None)
     p.set_defaults(func=_cmd_latency)
+
+    p = sub.add_parser(
+        "tasks",
+        help="check the installed tasks: expert success, demo cost, object visibility",
+        description="Check tasks: run each task's expert on the demo seeds and count the "
+        "points of the policy's cloud on the task's objects (segmentation rendering). "
+        "Example: mp1bench tasks check door-open push --episodes 5",
+    )
+    tsub = p.add_subparsers(dest="tasks_command", required=True, parser_class=_Parser)
+    q = tsub.add_parser("check", help="expert success, demo seconds and object visibility")
+    q.add_argument("tasks", nargs="*", help="tasks (default: every task of every suite)")
+    q.add_argument("--episodes", type=int, default=20, help="expert episodes per task")
+    q.add_argument("--vis-episodes", type=int, default=3, help="episodes measured for visibility")
+    q.add_argument("--out", help="write OUT.md and OUT.json (e.g. results/tasks_check)")
+    q.set_defaults(func=_cmd_tasks_check)
+
+    p = sub.add_parser(
+        "show",
+        help="draw a task's point cloud (three views; robot, objects, rest in colour)",
+        description="Draw the point cloud a policy sees at reset, coloured by robot, the "
+        "task's objects and the rest. Example: mp1bench show door-open --points 512",
+    )
+    p.add_argument("task", nargs="?", help="the task to draw")
+    p.add_argument("--points", type=int, default=512, help="cloud size (default 512)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
+    p.add_argument("--table1", action="store_true", help="every Table-1 task in one grid")
+    p.add_argument("--out", help="PNG to write (default TASK.png, or docs/tasks.png)")
+    p.set_defaults(func=_cmd_show)
 
     p = sub.add_parser("demos", help="generate expert demonstrations for a task")
     p.add_argument("task")

@@ -189,6 +189,9 @@ class TrainConfig:
     inference_path: str = field(default="plain", metadata=INFERENCE_ONLY)
     # mirror losses and evaluations to none | tensorboard | wandb (none: $MP1BENCH_LOGGER)
     logger: str = field(default="none", metadata=INFERENCE_ONLY)
+    # save the first K episodes of each evaluation as GIFs (RGB beside the cloud) in the run's
+    # records folder, videos/; 0 (the default) renders no colour image at all
+    eval_video: int = field(default=0, metadata=INFERENCE_ONLY)
 
     def __post_init__(self) -> None:
         for name in (

@@ -30,6 +30,7 @@ class EvalResult:
     seeds: list[int] = field(default_factory=list)
     success_step: list[int | None] = field(default_factory=list)
     steps: list[int] = field(default_factory=list)
+    videos: list[Any] = field(default_factory=list)  # EpisodeVideo of the first `video` episodes
 
     @property
     def success_rate(self) -> float:
@@ -92,6 +93,7 @@ class _Episode:
     steps: int = 0
     success_step: int | None = None
     done: bool = False
+    video: Any = None  # an EpisodeVideo while this episode is recorded
 
     def record_step(self, reward: float, success: bool) -> None:
         self.reward += reward
@@ -121,6 +123,7 @@ def rollout(
     desc: str = "eval",
     tail: int | None = None,
     early_stop: bool = True,
+    video: int = 0,
 ) -> EvalResult:
     """Run one episode per seed and return what happened.
 
@@ -135,8 +138,12 @@ def rollout(
     episode stops once its success is decided (`early_stop`); never under "final". An env whose
     `step` takes `observe=False` skips rendering the frames the policy will not read.
     `infer_ms` times batch-1 calls with CUDA synchronisation (with K > 1, LATENCY_CALLS extra
-    batch-1 calls beside the batched ones); `infer_ms_batch` the batched calls.
+    batch-1 calls beside the batched ones); `infer_ms_batch` the batched calls. The first
+    `video` episodes keep, per policy call, the env's RGB image (`render_rgb()`) and the
+    cloud the policy saw, in `result.videos`.
     """
+    from mp1bench.video import EpisodeVideo
+
     device = torch.device(device)
     envs = list(envs) if isinstance(envs, list | tuple) else [envs]
     result = EvalResult()
@@ -144,7 +151,14 @@ def rollout(
     for first in range(0, len(seeds), len(envs)):
         group = [int(s) for s in seeds[first : first + len(envs)]]
         episodes = [_start(env, seed, n_obs_steps, tail) for env, seed in zip(envs, group)]
+        for j, ep in enumerate(episodes):
+            if first + j < video:
+                ep.video = EpisodeVideo(ep.seed)
+                result.videos.append(ep.video)
         while active := [ep for ep in episodes if not ep.done]:
+            for ep in active:
+                if ep.video is not None:
+                    ep.video.add(ep.steps, ep.env.render_rgb(), ep.history[-1]["point_cloud"])
             actions = _act(act, active, device, result, len(envs) > 1)
             for ep, chunk in zip(active, actions):
                 _run_chunk(ep, chunk, n_obs_steps, success_rule, early_stop, max_steps)

@@ -353,7 +353,7 @@ class Trainer:
                     evaluated = False
                     if epoch in evals and epoch not in recorded:
                         envs = envs or self._make_envs(self._seeds()[0])
-                        rec = self._evaluate(ema.model, envs)
+                        rec = self._evaluate(ema.model, envs, tag=f"epoch{epoch}")
                         rec.update(
                             epoch=epoch,
                             step=step,
@@ -456,7 +456,7 @@ class Trainer:
         return [eval_seed(self.spec.seed, e) for e in episodes]
 
     def _evaluate(
-        self, model: Any, envs: list[Any], seeds: list[int] | None = None
+        self, model: Any, envs: list[Any], seeds: list[int] | None = None, tag: str = "final"
     ) -> dict[str, Any]:
         from mp1bench.evaluate import rollout
 
@@ -479,12 +479,26 @@ class Trainer:
                 self.device,
                 progress=self.progress,
                 tail=self.cfg.n_obs_steps if self.cfg.success_rule == "released" else None,
+                video=self.cfg.eval_video,
             )
         finally:
             if path != "plain":
                 model.disable_fast_inference()
         record = {**result.record(), "eval_s": time.perf_counter() - start, "nfe": model.nfe}
+        if result.videos:
+            record["videos"] = self._save_videos(result, tag)
         return {**record, "inference_path": path}
+
+    def _save_videos(self, result: Any, tag: str) -> list[str]:
+        """Write the evaluation's recorded episodes to videos/<tag>_s<seed>.gif in the run's
+        records folder; return their paths relative to it."""
+        lo, hi = np.asarray(self.info.crop_min), np.asarray(self.info.crop_max)
+        out = []
+        for video, step in zip(result.videos, result.success_step):
+            name = f"videos/{tag}_s{video.seed}.gif"
+            video.save(self.run.path / name, step, lo, hi)
+            out.append(name)
+        return out
 
     def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
         from mp1bench.profiles import load_profile

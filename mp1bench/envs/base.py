@@ -168,6 +168,10 @@ class PointCloudEnv:
             "agent_pos": np.asarray(self._agent_pos(), dtype=np.float32),
         }
 
+    def render_rgb(self) -> np.ndarray:
+        """Return the task camera's (H, W, 3) uint8 colour image of the current state."""
+        return self._camera.rgb(self._sim_data())
+
     def _keep(self, points: np.ndarray) -> np.ndarray:
         """Return the mask of the points inside the crop box and outside every `crop_out` box."""
         keep = crop_mask(points, self.crop_min, self.crop_max)

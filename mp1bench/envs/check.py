@@ -143,6 +143,31 @@ def check_tasks(
     return checks, ref.demo_s
 
 
+def to_json(checks: list[TaskCheck], ref_s: float, episodes: int) -> dict[str, Any]:
+    """Return the checks as JSON-able data (the table's numbers, per task)."""
+    return {
+        "episodes": episodes,
+        "reference_task": REFERENCE_TASK,
+        "reference_demo_s": ref_s,
+        "min_object_points": MIN_OBJECT_POINTS,
+        "tasks": [
+            {
+                "task": c.task,
+                "suite": c.suite,
+                "in_table1": c.in_table1,
+                "objects": list(c.objects),
+                "episodes": c.episodes,
+                "successes": c.successes,
+                "demo_ratio": c.demo_s / ref_s,
+                "min_points": {f"{f}_{n}": v for (f, n), v in c.min_points.items()},
+                "share": {f"{f}_{n}": v for (f, n), v in c.share.items()},
+                "flags": c.flags,
+            }
+            for c in checks
+        ],
+    }
+
+
 def format_checks(checks: list[TaskCheck], ref_s: float) -> str:
     """Return the Markdown table of `checks` (demo cost as a ratio to the reference task)."""
     head = (

@@ -121,6 +121,20 @@ class DepthCamera:
         self._renderer.update_scene(data, camera=self.cam_id)
         return np.asarray(self._renderer.render(), dtype=np.float32)
 
+    def rgb(self, data: Any) -> np.ndarray:
+        """Return the (H, W, 3) uint8 colour image of the current state of `data`, from a
+        colour renderer opened on first use (nothing colour is rendered unless asked); a
+        camera whose up axis points down (Meta-World v3's corner2 is rolled 180 degrees) is
+        turned upright."""
+        import mujoco
+
+        if getattr(self, "_colour", None) is None:
+            self._colour = mujoco.Renderer(self.model, self._renderer.height, self._renderer.width)
+        self._colour.update_scene(data, camera=self.cam_id)
+        image = np.asarray(self._colour.render(), dtype=np.uint8)
+        up = data.cam_xmat[self.cam_id].reshape(3, 3)[:, 1]
+        return (image[::-1, ::-1] if up[2] < 0 else image).copy()
+
     def segment(self, data: Any) -> np.ndarray:
         """Return the (H, W) int32 id of the geom seen at each pixel of the current state of
         `data` (-1 where no geom is), from a segmentation renderer opened on first use."""
@@ -141,7 +155,7 @@ class DepthCamera:
 
     def close(self) -> None:
         """Free the GL context (safe to call twice)."""
-        for name in ("_renderer", "_segmenter"):
+        for name in ("_renderer", "_segmenter", "_colour"):
             renderer = getattr(self, name, None)
             if renderer is not None:
                 renderer.close()

@@ -324,6 +324,20 @@ def _figures(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> dict[str, Pat
     return out
 
 
+def _video_lines(df: pd.DataFrame, out_dir: Path) -> list[str]:
+    """Return the report's links to the final evaluation's rollout videos (none: no lines)."""
+    import os
+
+    rows = df[df.videos.map(lambda v: isinstance(v, list) and len(v) > 0)]
+    if rows.empty:
+        return []
+    lines = ["## Rollout videos (final evaluation)", ""]
+    for _, r in rows.drop_duplicates("run_id").iterrows():
+        links = ", ".join(f"[{Path(v).stem}]({os.path.relpath(v, out_dir)})" for v in r.videos)
+        lines.append(f"- {_label(r.method)} on {r.task}, seed {r.seed}: {links}")
+    return [*lines, ""]
+
+
 def build_report(
     experiment: str, results_root: str | Path | None = None, out: str | Path | None = None
 ) -> Path:
@@ -377,6 +391,7 @@ def build_report(
             lines += [f"### {fname}", "", f"![{fname}](figures/{res.name})", ""]
         else:
             lines += [f"### {fname}", "", res, ""]
+    lines += _video_lines(df, out_dir)
     report = out_dir / "REPORT.md"
     report.write_text("\n".join(lines))
     log.info("wrote %s", report)

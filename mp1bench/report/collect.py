@@ -39,6 +39,7 @@ COLUMNS = [
     "nfe",
     "n_params",
     "profile_deviations",
+    "videos",  # the final evaluation's rollout videos (paths), when the run saved any
 ]
 
 
@@ -133,6 +134,7 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
         "nfe": summ.get("nfe"),
         "n_params": summ.get("n_params"),
         "profile_deviations": summ.get("profile_deviations", []),
+        "videos": [str(run.path / v) for v in evals[-1].get("videos", [])] if evals else [],
     }
 
 

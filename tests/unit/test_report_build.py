@@ -108,6 +108,8 @@ def _write_run(results, job) -> None:
                         "success": [i < r * 4 for i in range(4)],
                         "infer_ms_median": ms,
                         "nfe": 10 if s.method == "dp3" else 1,
+                        # a run that saved rollout videos (eval_video=1) at its last evaluation
+                        **({"videos": ["videos/epoch2_s1.gif"]} if e == 2 and s.seed == 0 else {}),
                     }
                 )
                 + "\n"
@@ -185,6 +187,8 @@ def test_build_report_writes_every_table_and_figure(store):
     assert "— missing (paper 69±2)" in disp  # adroit-pen, not run
     flow = (out / "tables" / "flow_ratio.md").read_text()
     assert "ratio=share: 72.6±3.0; ratio=1-share: 2.4±1.0" in flow and "r ≠ t" in flow
+    videos = text.split("## Rollout videos (final evaluation)")[1]
+    assert "[epoch2_s1](../results/records/" in videos and "videos/epoch2_s1.gif)" in videos
 
 
 def test_collect_marks_tasks_of_uninstalled_suites(tmp_path):

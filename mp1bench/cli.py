@@ -123,9 +123,22 @@ def _cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _split(items: Sequence[str] | None) -> list[str]:
+def _split(items: Sequence[str] | str | None) -> list[str]:
     """Return list arguments given as `a b`, `a,b` or both, flattened."""
-    return [x for item in items or [] for x in item.split(",") if x]
+    if isinstance(items, str):
+        items = [items]
+    return [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
+
+
+def _seed(text: str | int) -> int:
+    """Return a seed argument as an int >= 0 (raises UserError otherwise)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise UserError(f"seed {text!r} is not an integer") from None
+    if seed < 0:
+        raise UserError(f"seed {seed} must be >= 0")
+    return seed
 
 
 def _cmd_demos(args: argparse.Namespace) -> int:
@@ -149,18 +162,22 @@ def _cmd_import_minari(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from mp1bench.profiles import resolve, split_inference_only
     from mp1bench.registry import get_policy_class
+    from mp1bench.runner.lock import RunBusy, run_lock
     from mp1bench.store import RunDir
     from mp1bench.train import NonFiniteLoss, Preempted, train
 
     overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
     runtime = [*runtime, *args.runtime]
-    spec, _, _, prof = resolve(args.method, args.task, args.seed, args.profile, overrides)
+    spec, _, _, prof = resolve(args.method, args.task, _seed(args.seed), args.profile, overrides)
     run = RunDir.of(spec.run_id, args.results)
     print(f"run {spec.run_id}: {run.path}", flush=True)
     if runtime:
         print(f"runtime settings (not part of the run id): {' '.join(runtime)}", flush=True)
     try:
-        summary = train(spec, results=args.results, data=args.data, runtime=runtime)
+        with run_lock(run.weights):  # the lock a sweep takes: one writer per run folder
+            summary = train(spec, results=args.results, data=args.data, runtime=runtime)
+    except RunBusy as exc:
+        raise UserError(f"run {spec.run_id} is being trained by another process ({exc})") from exc
     except NonFiniteLoss as exc:
         print(f"mp1bench: run failed: {exc} (see {run.error})", file=sys.stderr)
         return 1
@@ -181,12 +198,19 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _expansion(args: argparse.Namespace):
+    from mp1bench import registry
     from mp1bench.runner import expand
 
-    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else None
-    methods = args.methods.split(",") if args.methods else None
-    tasks = args.tasks.split(",") if args.tasks else None
+    seeds = [_seed(x) for x in _split(args.seeds)] or None
+    methods = _split(args.methods) or None
+    for method in methods or []:
+        registry.get_policy_class(method)  # an unknown name fails here, with the closest one
+    tasks = [registry.find_task(t)[1].name for t in _split(args.tasks)] or None
     exp = expand(args.experiment, tasks, methods, seeds, args.profile)
+    if not exp.jobs and (tasks or methods or seeds):
+        given = {"tasks": tasks, "methods": methods, "seeds": seeds}
+        shown = "; ".join(f"--{k} {' '.join(map(str, v))}" for k, v in given.items() if v)
+        raise UserError(f"no run of experiment {exp.name} matches {shown}")
     if exp.missing_tasks:
         print(
             f"note: {len(exp.missing_tasks)} tasks have no installed suite and are not run: "
@@ -236,7 +260,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "debug":
         outcomes = executors.run_debug(todo, args.results, args.data)
     else:
-        outcomes = executors.run_local(todo, args.results, args.data, args.jobs)
+        try:
+            outcomes = executors.run_local(todo, args.results, args.data, args.jobs)
+        except executors.SweepStopped as exc:
+            print(f"mp1bench: sweep stopped by {exc}", file=sys.stderr)
+            return 3
     failed = [o for o in outcomes if o["status"] == "failed"]
     for o in failed:
         print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
@@ -387,9 +415,9 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         p = sub.add_parser(name, help=text)
         p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
-        p.add_argument("--tasks", help="comma-separated filter")
-        p.add_argument("--methods", help="comma-separated filter")
-        p.add_argument("--seeds", help="comma-separated filter")
+        p.add_argument("--tasks", nargs="+", help="only these tasks (a b or a,b)")
+        p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
+        p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
         p.add_argument("--profile", help="override the experiment's profile")
         p.add_argument("--results", default=None)
         p.add_argument("--data", default=None)
@@ -496,6 +524,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mp1bench: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # `mp1bench ... | head`
-        sys.stderr.close()
-        return 0
+    except OSError as exc:  # a read-only folder, a full disk: one line naming the path
+        if isinstance(exc, BrokenPipeError):
+            sys.stderr.close()
+            return 0
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"mp1bench: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2

@@ -36,13 +36,45 @@ def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str,
     """Return (path, data) of the built-in `<folder>/<name>.toml` or of the file `name` if it
     ends in .toml. Raises UserError naming the known ones, or the TOML error."""
     path = Path(name) if name.endswith(".toml") else folder / f"{name}.toml"
+    if path.is_dir():
+        raise UserError(f"{kind} {path} is a folder, not a TOML file")
     if not path.exists():
-        known = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
-        raise UserError(f"unknown {kind} {name!r}; known: {known}")
+        raise UserError(did_you_mean(kind, name, [p.stem for p in folder.glob("*.toml")]))
     try:
         return path, tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UserError(f"{kind} {path} is not valid TOML: {exc}") from exc
+    except OSError as exc:
+        raise UserError(f"cannot read {kind} {path}: {exc.strerror or exc}") from exc
+
+
+def did_you_mean(kind: str, name: str, known: Iterable[str]) -> str:
+    """Return the one-line message for an unknown `name` of `kind`, suggesting the closest of
+    `known` (every "did you mean" of the project is written here)."""
+    known = sorted(known)
+    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.5)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    listing = ", ".join(known) if known else "(none)"
+    return f"unknown {kind} {name!r}.{hint} Known: {listing}"
+
+
+def check_keys(kind: str, data: Mapping[str, Any], known: Iterable[str]) -> None:
+    """Raise UserError for the first key of `data` that is not in `known` (`kind` names what
+    the keys are, e.g. "key in profile cpu [train]")."""
+    known = set(known)
+    for key in data:
+        if key not in known:
+            raise UserError(did_you_mean(kind, key, known))
+
+
+def check_type(where: str, value: Any, kind: type | tuple[type, ...], what: str) -> None:
+    """Raise UserError unless `value` is an instance of `kind` (`what` describes it)."""
+    if not isinstance(value, kind) or isinstance(value, bool) and bool not in _tuple(kind):
+        raise UserError(f"{where} must be {what}, got {value!r}")
+
+
+def _tuple(kind: type | tuple[type, ...]) -> tuple[type, ...]:
+    return kind if isinstance(kind, tuple) else (kind,)
 
 
 def check_choice(owner: str, name: str, value: Any, choices: Iterable[Any]) -> None:
@@ -52,10 +84,20 @@ def check_choice(owner: str, name: str, value: Any, choices: Iterable[Any]) -> N
         raise UserError(f"{owner}.{name}={value!r} is not one of {', '.join(map(str, choices))}")
 
 
-def check_range(owner: str, name: str, value: float, lo: float, hi: float) -> None:
-    """Raise UserError unless lo <= value <= hi."""
-    if not lo <= value <= hi:
-        raise UserError(f"{owner}.{name}={value!r} must lie in [{lo}, {hi}]")
+def check_range(
+    owner: str, name: str, value: float, lo: float, hi: float, open_hi: bool = False
+) -> None:
+    """Raise UserError unless lo <= value <= hi (value < hi with `open_hi`)."""
+    if not (lo <= value < hi if open_hi else lo <= value <= hi):
+        raise UserError(
+            f"{owner}.{name}={value!r} must lie in [{lo}, {hi}{')' if open_hi else ']'}"
+        )
+
+
+def check_positive(owner: str, name: str, value: float, strict: bool = True) -> None:
+    """Raise UserError unless value > 0 (value >= 0 when not `strict`)."""
+    if not (value > 0 if strict else value >= 0):
+        raise UserError(f"{owner}.{name}={value!r} must be {'> 0' if strict else '>= 0'}")
 
 
 def parse_overrides(items: Iterable[str]) -> list[tuple[str, str]]:
@@ -105,10 +147,7 @@ def _merge_one(base: Any, cfg: Any, update: Any, label: str, name: str) -> Any:
     except ConfigKeyError as exc:
         key = label.partition("=")[0]
         names = [f.name for f in dataclasses.fields(base)]
-        close = difflib.get_close_matches(key.split(".")[-1], names, n=1, cutoff=0.5)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        known = ", ".join(names)
-        raise UserError(f"unknown key {key!r} for {name}.{hint} Known keys: {known}") from exc
+        raise UserError(did_you_mean(f"key for {name}", key, names)) from exc
     except OmegaConfBaseException as exc:
         reason = getattr(exc, "msg", None) or str(exc)
         reason = reason.splitlines()[0].replace("'$VALUE' of type '$VALUE_TYPE'", "")
@@ -202,9 +241,24 @@ class TrainConfig:
             "horizon",
             "n_obs_steps",
             "eval_batch",
+            "eval_every",
+            "eval_episodes",
+            "ckpt_every",
+            "n_action_steps",
         ):
             if getattr(self, name) < 1:
                 raise UserError(f"train.{name}={getattr(self, name)} must be at least 1")
+        check_positive("train", "lr", self.lr)
+        check_positive("train", "ema_power", self.ema_power)
+        for name in ("weight_decay", "warmup_steps", "schedule_epochs", "demo_seed"):
+            check_positive("train", name, getattr(self, name), strict=False)
+        for name in ("num_threads", "eval_video"):
+            check_positive("train", name, getattr(self, name), strict=False)
+        check_range("train", "ema_max", self.ema_max, 0.0, 1.0, open_hi=True)
+        if len(self.betas) != 2:
+            raise UserError(f"train.betas={list(self.betas)} must be two numbers")
+        for beta in self.betas:
+            check_range("train", "betas", beta, 0.0, 1.0, open_hi=True)
         if self.n_obs_steps - 1 + self.n_action_steps > self.horizon:
             raise UserError(
                 f"train.n_action_steps={self.n_action_steps} does not fit: executed actions start"

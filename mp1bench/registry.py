@@ -3,12 +3,12 @@ entry-point groups; built-in plugins register exactly as a third-party package w
 
 from __future__ import annotations
 
-import difflib
 import functools
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
+from mp1bench.config import did_you_mean
 from mp1bench.errors import UserError
 
 POLICY_GROUP = "mp1bench.policies"
@@ -73,11 +73,8 @@ def _load(ep: metadata.EntryPoint) -> Any:
 
 
 def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
-    """Return a one-line message for an unknown name, suggesting the closest known one."""
-    close = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    listing = ", ".join(known) if known else "(none installed)"
-    return f"unknown {kind} {name!r}.{hint} Known: {listing}"
+    """Return a one-line message for an unknown name (config.did_you_mean)."""
+    return did_you_mean(kind, name, known)
 
 
 POLICIES = Registry(POLICY_GROUP, "policy")
@@ -120,8 +117,5 @@ def find_task(task: str) -> tuple[Any, Any]:
                 return suite, suite.task_info(aliases[task])
         if attempt == 0:
             refresh()  # a task plugin may have been installed since
-    close = difflib.get_close_matches(task, known, n=1, cutoff=0.5)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise UserError(
-        f"unknown task {task!r}.{hint} See `mp1bench list tasks` for the {len(known)} known tasks"
-    )
+    message = did_you_mean("task", task, known).split(" Known: ")[0]
+    raise UserError(f"{message} See `mp1bench list tasks` for the {len(known)} known tasks")

@@ -66,6 +66,12 @@ def append_jsonl(path: Path, record: dict[str, Any]) -> None:
         os.fsync(f.fileno())
 
 
+def write_jsonl(path: Path, records: list[dict[str, Any]]) -> None:
+    """Replace a JSON-lines file with `records`, atomically."""
+    text = "".join(json.dumps(r, sort_keys=True, allow_nan=True) + "\n" for r in records)
+    write_atomic(path, text.encode())
+
+
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
     """Return the records of a JSON-lines file, skipping a torn (unparseable) line."""
     if not path.exists():

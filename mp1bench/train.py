@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import math
 import platform
+import random
 import signal
 import time
 import traceback
@@ -26,7 +27,7 @@ from mp1bench.loggers import NullLogger, make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.policy import Shapes
-from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json
+from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
 
 log = logging.getLogger(__name__)
 
@@ -75,11 +76,12 @@ def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, Tr
 
 @contextmanager
 def stop_signals() -> Iterator[dict[str, int]]:
-    """Record SIGTERM / SIGUSR2 in the yielded dict instead of dying (main thread only); on
+    """Record SIGTERM / SIGUSR2 / SIGINT in the yielded dict instead of dying (main thread
+    only; the run checkpoints at the end of its epoch and stops); on
     leaving, a recorded signal is passed to the handler that was installed before (submitit's
     requeue handler, for instance)."""
     flag: dict[str, Any] = {}
-    handled = (signal.SIGTERM, signal.SIGUSR2)
+    handled = (signal.SIGTERM, signal.SIGUSR2, signal.SIGINT)
     old: dict[int, Any] = {}
     try:
         for sig in handled:
@@ -95,6 +97,45 @@ def stop_signals() -> Iterator[dict[str, int]]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def rng_states() -> dict[str, Any]:
+    """Return every global random state the training loop draws from (torch CPU and CUDA,
+    numpy, Python) as checkpointable values (tensors, lists, ints)."""
+    np_state = np.random.get_state()
+    out = {
+        "rng": torch.get_rng_state(),
+        "np_rng": [np_state[0], np_state[1].tolist(), *map(float, np_state[2:])],
+        "py_rng": list(random.getstate()),
+    }
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        out["cuda_rng"] = torch.cuda.get_rng_state_all()
+    return out
+
+
+def set_rng_states(ckpt: dict[str, Any]) -> None:
+    """Restore the random states saved by `rng_states` (older checkpoints: torch's only)."""
+    torch.set_rng_state(ckpt["rng"])
+    if "np_rng" in ckpt:
+        name, keys, pos, has_gauss, cached = ckpt["np_rng"]
+        np.random.set_state(
+            (name, np.asarray(keys, dtype=np.uint32), int(pos), int(has_gauss), cached)
+        )
+    if "py_rng" in ckpt:
+        version, state, gauss = ckpt["py_rng"]
+        random.setstate((version, tuple(state), gauss))
+    if "cuda_rng" in ckpt and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+
+
+@contextmanager
+def isolated_rng() -> Iterator[None]:
+    """Run the block with the global random states saved and restored around it."""
+    saved = rng_states()
+    try:
+        yield
+    finally:
+        set_rng_states(saved)
 
 
 def _floats(logs: dict[str, Any]) -> dict[str, float]:
@@ -179,16 +220,17 @@ class Trainer:
         except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
             raise
         except BaseException as exc:
-            write_json(
-                self.run.error,
-                {
-                    "run_id": self.spec.run_id,
-                    "error": f"{type(exc).__name__}: {exc}",
-                    "traceback": traceback.format_exc(),
-                    "time": datetime.now(UTC).isoformat(),
-                    "where": _where(),
-                },
-            )
+            record = {
+                "run_id": self.spec.run_id,
+                "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(),
+                "time": datetime.now(UTC).isoformat(),
+                "where": _where(),
+            }
+            try:
+                write_json(self.run.error, record)
+            except OSError as write_exc:  # a full disk or read-only folder: keep the cause
+                log.warning("could not write %s: %s", self.run.error, write_exc)
             raise
 
     def reevaluate(self, name: str) -> dict[str, Any]:
@@ -275,7 +317,7 @@ class Trainer:
 
     def _setup(self):
         from mp1bench.data.demos import generate_demos
-        from mp1bench.data.store import read_store
+        from mp1bench.data.store import check_store, read_store
 
         cfg, spec = self.cfg, self.spec
         if cfg.num_threads > 0:
@@ -285,6 +327,7 @@ class Trainer:
             spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
         )
         store = read_store(store_path)
+        check_store(store, cfg.num_points, self.info.agent_pos_dim, self.info.action_dim)
         self.demo_digest = store.digest()
         self.dataset, normalizer = build_dataset(store, cfg)
         shapes = Shapes(
@@ -326,9 +369,13 @@ class Trainer:
             ema.load_state_dict(ckpt["ema"])
             opt.load_state_dict(ckpt["optimizer"])
             sched.load_state_dict(ckpt["scheduler"])
-            torch.set_rng_state(ckpt["rng"])
+            set_rng_states(ckpt)
             start, step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
             log.info("resuming %s from epoch %d", spec.run_id, start)
+        # epochs trained after the checkpoint are trained again: their log lines go
+        kept = [r for r in read_jsonl(self.run.train_log) if r.get("epoch", -1) < start]
+        if self.run.train_log.exists():
+            write_jsonl(self.run.train_log, kept)
         evals = eval_epochs(cfg)
         recorded = {r["epoch"] for r in self.run.read_evals()}
         logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
@@ -352,8 +399,9 @@ class Trainer:
                     bar.set_postfix(loss=f"{train_loss:.4f}", step=step)
                     evaluated = False
                     if epoch in evals and epoch not in recorded:
-                        envs = envs or self._make_envs(self._seeds()[0])
-                        rec = self._evaluate(ema.model, envs, tag=f"epoch{epoch}")
+                        with isolated_rng():  # evaluating never moves training's RNGs
+                            envs = envs or self._make_envs(self._seeds()[0])
+                            rec = self._evaluate(ema.model, envs, tag=f"epoch{epoch}")
                         rec.update(
                             epoch=epoch,
                             step=step,
@@ -374,7 +422,7 @@ class Trainer:
                                 "ema": ema.state_dict(),
                                 "optimizer": opt.state_dict(),
                                 "scheduler": sched.state_dict(),
-                                "rng": torch.get_rng_state(),
+                                **rng_states(),
                                 "epoch": epoch,
                                 "step": step,
                                 "wall_s": time.perf_counter() - t0,

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from mp1bench.data.store import read_store, write_store
+from mp1bench.data.store import check_store, read_store, write_store
 from mp1bench.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -166,9 +166,20 @@ def generate_demos(
     suite, info = find_task(task)
     task = info.name  # canonical: an alias (`door`) stores under its task's name (adroit-door)
     path = demo_path(suite.name, task, n, points, seed, root)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with _exclusive(path.with_name(path.name + ".lock")):  # one writer; others wait, then reuse
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = _exclusive(path.with_name(path.name + ".lock"))
+        lock.__enter__()  # one writer; others wait, then reuse
+    except OSError as exc:  # a read-only data root: a complete, current store is still usable
+        if not path.exists():
+            raise UserError(f"cannot write demos under {path.parent}: {exc.strerror}") from exc
+        if _reusable(suite, info, path, n, points) is None:
+            raise UserError(f"demo store {path} is stale and {path.parent} is read-only") from exc
+        return path
+    try:
         return _generate_locked(suite, info, task, path, n, points, seed, progress)
+    finally:
+        lock.__exit__(None, None, None)
 
 
 def _remove_store(path: Path) -> None:
@@ -190,21 +201,30 @@ def _exclusive(lock_path: Path) -> Iterator[None]:
         os.close(fd)
 
 
+def _reusable(suite: Any, info: Any, path: Path, n: int, points: int) -> str | None:
+    """Return None if the store at `path` is complete, current and matches its name (n
+    episodes of `points` points, the task's dims, finite values), else why it is stale.
+    Raises UserError for a corrupt or mismatched store (which is never regenerated silently)."""
+    try:
+        store = read_store(path)
+    except UserError as exc:
+        raise UserError(f"{exc}; delete it to regenerate the demos") from exc
+    if store.n_episodes != n:
+        raise UserError(f"demo store {path} holds {store.n_episodes} episodes, expected {n}")
+    check_store(store, points, info.agent_pos_dim, info.action_dim)
+    return stale_reason(store.attrs, suite, info)
+
+
 def _generate_locked(
     suite: Any, info: Any, task: str, path: Path, n: int, points: int, seed: int, progress: bool
 ) -> Path:
     if path.exists():
-        try:
-            store = read_store(path)
-        except UserError as exc:
-            raise UserError(f"{exc}; delete it to regenerate the demos") from exc
-        if store.n_episodes != n:
-            raise UserError(f"demo store {path} holds {store.n_episodes} episodes, expected {n}")
-        reason = stale_reason(store.attrs, suite, info)
+        reason = _reusable(suite, info, path, n, points)
         if reason is None:
             log.info("reusing demos %s", path)
             return path
-        if store.attrs.get("generator") != "mp1bench.data.demos":  # an import: not ours to redo
+        attrs = read_store(path).attrs
+        if attrs.get("generator") != "mp1bench.data.demos":  # an import: not ours to redo
             raise UserError(f"demo store {path} is stale ({reason}); import it again")
         log.warning("demo store %s is stale (%s); regenerating it", path, reason)
         _remove_store(path)

@@ -220,3 +220,26 @@ def read_store(path: str | Path) -> EpisodeStore:
         )
     attrs = {**dict(root.attrs), **dict(root["meta"].attrs)}
     return EpisodeStore(path=path, arrays=arrays, episode_ends=ends, attrs=attrs)
+
+
+def check_store(store: EpisodeStore, points: int, agent_pos_dim: int, action_dim: int) -> None:
+    """Raise UserError (one line naming the store) unless its clouds hold `points` points, its
+    agent_pos and actions have the task's dims and every value is finite."""
+    shapes = {
+        "point_cloud": store.arrays["point_cloud"].shape[1],
+        "agent_pos": store.arrays["agent_pos"].shape[-1],
+        "action": store.arrays["action"].shape[-1],
+    }
+    wanted = {"point_cloud": points, "agent_pos": agent_pos_dim, "action": action_dim}
+    for key, size in shapes.items():
+        if size != wanted[key]:
+            what = "points per cloud" if key == "point_cloud" else f"{key} dims"
+            raise UserError(f"demo store {store.path}: {size} {what}, the run needs {wanted[key]}")
+    for key, arr in store.arrays.items():
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            step = int(np.argwhere(bad)[0][0])
+            raise UserError(
+                f"demo store {store.path}: data/{DISK_NAMES[key]} holds {int(bad.sum())} "
+                f"NaN or infinite values (first at step {step})"
+            )

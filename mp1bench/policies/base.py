@@ -10,7 +10,7 @@ from typing import ClassVar
 
 import torch
 
-from mp1bench.config import check_choice
+from mp1bench.config import check_choice, check_positive
 from mp1bench.errors import UserError
 from mp1bench.nn.encoder import ObsEncoder
 from mp1bench.nn.unet import TIME_COMBINES, ConditionalUnet1D
@@ -34,6 +34,24 @@ class UnetPolicyConfig:
 
     def __post_init__(self) -> None:
         check_choice("policy", "time_combine", self.time_combine, TIME_COMBINES)
+        for name in ("down_dims", "state_sizes"):
+            sizes = getattr(self, name)
+            if not sizes or any(int(s) < 1 for s in sizes):
+                raise UserError(
+                    f"policy.{name}={list(sizes)} must be a non-empty list of sizes >= 1"
+                )
+        for name in ("kernel_size", "n_groups", "time_embed_dim", "blocks_per_level", "point_dim"):
+            if getattr(self, name) < 1:
+                raise UserError(f"policy.{name}={getattr(self, name)} must be at least 1")
+        if self.mid_blocks < 0:
+            raise UserError(f"policy.mid_blocks={self.mid_blocks} must be >= 0")
+        check_positive("policy", "time_scale", self.time_scale)
+        bad = [d for d in self.down_dims if d % self.n_groups]
+        if bad:
+            raise UserError(
+                f"policy.down_dims={list(self.down_dims)}: each size must be a multiple of "
+                f"n_groups={self.n_groups} (GroupNorm)"
+            )
 
 
 class UnetPolicy(Policy):

@@ -13,6 +13,8 @@ from mp1bench.config import (
     RunSpec,
     TrainConfig,
     apply_overrides,
+    check_keys,
+    did_you_mean,
     load_named_toml,
     make_spec,
     parse_overrides,
@@ -55,6 +57,7 @@ def load_profile(name: str) -> Profile:
     Raises UserError for an unknown name or an unreadable file.
     """
     path, data = load_named_toml("profile", name, HERE)
+    check_profile(path.stem, data)
     return Profile(
         name=path.stem if path.parent == HERE else str(path.resolve()),
         description=data.get("description", ""),
@@ -66,6 +69,41 @@ def load_profile(name: str) -> Profile:
     )
 
 
+PROFILE_KEYS = ("description", "deviations", "reduced", "train", "policy", "suite")
+
+
+def check_profile(name: str, data: dict[str, Any]) -> None:
+    """Raise UserError for a key of a profile file that nothing reads: an unknown section,
+    an unknown train setting, a [policy.<method>] of no installed policy or with a key that
+    policy does not have, a [policy.all] key that no installed policy has, an unknown suite."""
+    from mp1bench import registry
+
+    check_keys(f"section in profile {name}", data, PROFILE_KEYS)
+    train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
+    for section in ("train", "policy", "suite"):
+        if not isinstance(data.get(section, {}), dict):
+            raise UserError(f"profile {name}: [{section}] must be a table")
+    check_keys(f"train setting in profile {name} [train]", data.get("train", {}), train_keys)
+    methods = registry.POLICIES.names()
+    fields = {
+        m: {f.name for f in dataclasses.fields(registry.get_policy_class(m).config_class)}
+        for m in methods
+    }
+    policy = data.get("policy", {})
+    check_keys(f"[policy.<method>] in profile {name}", policy, ["all", *methods])
+    check_keys(
+        f"key in profile {name} [policy.all]", policy.get("all", {}), set().union(*fields.values())
+    )
+    for method in methods:
+        check_keys(f"{method} setting in profile {name}", policy.get(method, {}), fields[method])
+    suites = data.get("suite", {})
+    check_keys(f"suite in profile {name} [suite.<suite>]", suites, registry.TASK_SUITES.names())
+    for suite, section in suites.items():
+        check_keys(f"section in profile {name} [suite.{suite}]", section, ["train"])
+        where = f"train setting in profile {name} [suite.{suite}.train]"
+        check_keys(where, section.get("train", {}), train_keys)
+
+
 def split_overrides(items: list[str], policy_cls: type) -> tuple[list[str], list[str]]:
     """Return (train, policy) overrides from `train.k=v`, `policy.k=v` or bare `k=v` items
     (a bare key goes where it is a field). Raises UserError for a key that is in neither."""
@@ -74,20 +112,21 @@ def split_overrides(items: list[str], policy_cls: type) -> tuple[list[str], list
     train, policy = [], []
     for key, value in parse_overrides(items):
         scope, _, bare = key.partition(".")
-        if scope in ("train", "policy") and bare:
-            (train if scope == "train" else policy).append(f"{bare}={value}")
+        if scope == "train" and bare:
+            if bare not in train_keys:
+                raise UserError(did_you_mean("train setting", bare, train_keys))
+            train.append(f"{bare}={value}")
+        elif scope == "policy" and bare:
+            if bare not in policy_keys:
+                raise UserError(did_you_mean(f"{policy_cls.name} setting", bare, policy_keys))
+            policy.append(f"{bare}={value}")
         elif key in train_keys:
             train.append(f"{key}={value}")
         elif key in policy_keys:
             policy.append(f"{key}={value}")
         else:
-            import difflib
-
-            close = difflib.get_close_matches(key, sorted(train_keys | policy_keys), n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise UserError(
-                f"unknown key {key!r}: not a train setting nor a {policy_cls.name} setting.{hint}"
-            )
+            kind = f"key (neither a train nor a {policy_cls.name} setting)"
+            raise UserError(did_you_mean(kind, key, train_keys | policy_keys))
     return train, policy
 
 
@@ -96,14 +135,16 @@ def split_inference_only(items: list[str], policy_cls: type) -> tuple[list[str],
     INFERENCE_ONLY (device, inference_path, nfe, ddim_steps) is a runtime setting, not part of
     the run's spec. Raises UserError for an unknown key."""
     train_items, policy_items = split_overrides(items, policy_cls)
-    fields = {
-        **{f.name: f for f in dataclasses.fields(TrainConfig)},
-        **{f.name: f for f in dataclasses.fields(policy_cls.config_class)},
-    }
     spec, runtime = [], []
-    for item in train_items + policy_items:
-        key = item.partition("=")[0]
-        (runtime if fields[key].metadata.get("inference_only") else spec).append(item)
+    for scope, scoped, config in (
+        ("train", train_items, TrainConfig),
+        ("policy", policy_items, policy_cls.config_class),
+    ):
+        fields = {f.name: f for f in dataclasses.fields(config)}
+        for item in scoped:  # the scope is kept: `policy.x` never becomes `train.x`
+            key = item.partition("=")[0]
+            inference = fields[key].metadata.get("inference_only")
+            (runtime if inference else spec).append(f"{scope}.{item}")
     return spec, runtime
 
 
@@ -121,6 +162,8 @@ def resolve(
 
     cls = get_policy_class(method)
     suite, info = find_task(task)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise UserError(f"seed must be an integer >= 0, got {seed!r}")
     task = info.name  # an alias (e.g. `door` for adroit-door) names the canonical task
     pcfg, train, prof = _profile_configs(method, suite.name, profile)
     train_items, policy_items = split_overrides(list(overrides or []), cls)

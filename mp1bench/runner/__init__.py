@@ -3,13 +3,15 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mp1bench.config import RunSpec
+from mp1bench.config import RunSpec, check_keys, check_type
+from mp1bench.errors import UserError
 
 log = logging.getLogger(__name__)
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
@@ -47,7 +49,41 @@ def load_experiment(name: str) -> dict[str, Any]:
 
     path, data = load_named_toml("experiment", name, EXPERIMENTS)
     data.setdefault("name", path.stem)
+    check_experiment(data)
     return data
+
+
+EXPERIMENT_KEYS = ("name", "profile", "notes", "description", "grid")
+GRID_KEYS = ("name", "methods", "tasks", "seeds", "variants", "overrides", "profile")
+VARIANT_KEYS = ("name", "overrides", "runtime")
+
+
+def check_experiment(exp: dict[str, Any]) -> None:
+    """Raise UserError for an experiment file with an unknown key, a missing or mistyped grid
+    entry (methods, tasks and seeds are lists; seeds are integers >= 0) or variant."""
+    name = exp["name"]
+    check_keys(f"key in experiment {name}", exp, EXPERIMENT_KEYS)
+    check_type(f"experiment {name}: grid", exp.get("grid", []), list, "a list of [[grid]] tables")
+    for i, group in enumerate(exp.get("grid", [])):
+        where = f"experiment {name} grid {group.get('name', i)!r}"
+        check_type(where, group, dict, "a table")
+        check_keys(f"key in {where}", group, GRID_KEYS)
+        for key, kind in (("methods", str), ("tasks", str), ("seeds", int)):
+            if key not in group:
+                raise UserError(f"{where} has no {key} list")
+            values = group[key]
+            check_type(f"{where}: {key}", values, list, f"a list of {kind.__name__}")
+            for v in values:
+                check_type(f"{where}: {key} entry", v, kind, f"a {kind.__name__}")
+            if key == "seeds" and any(v < 0 for v in values):
+                raise UserError(f"{where}: seeds must be >= 0, got {values}")
+        check_type(f"{where}: overrides", group.get("overrides", {}), dict, "a table")
+        check_type(f"{where}: variants", group.get("variants", []), list, "a list of tables")
+        for variant in group.get("variants", []):
+            check_type(f"{where}: variant", variant, dict, "a table")
+            check_keys(f"key in a variant of {where}", variant, VARIANT_KEYS)
+            for key in ("overrides", "runtime"):
+                check_type(f"{where}: variant {key}", variant.get(key, {}), dict, "a table")
 
 
 def _task_list(items: list[str]) -> list[str]:
@@ -109,8 +145,30 @@ def expand(
             overrides += [f"{k}={_fmt(v)}" for k, v in group.get("overrides", {}).items()]
             spec, *_ = resolve(method, task_name, seed, group.get("profile", prof), overrides)
             runtime = tuple(f"{k}={_fmt(v)}" for k, v in variant.get("runtime", {}).items())
+            if runtime:
+                _check_runtime(method, runtime, f"experiment {out.name} grid {gname!r}")
             out.jobs.append(Job(spec, gname, variant.get("name", "default"), runtime))
     return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _check_runtime(method: str, runtime: tuple[str, ...], where: str) -> None:
+    """Raise UserError unless every runtime setting of a variant is an inference-only setting
+    of `method` or of training with a valid value (what `--dry-run` checks before any run)."""
+    from mp1bench import registry
+    from mp1bench.config import TrainConfig, apply_overrides
+    from mp1bench.profiles import split_inference_only, split_overrides
+
+    cls = registry.get_policy_class(method)
+    changes_training, _ = split_inference_only(list(runtime), cls)
+    if changes_training:
+        raise UserError(
+            f"{where}: runtime setting {changes_training[0]!r} changes training; "
+            "put it under overrides"
+        )
+    train_items, policy_items = split_overrides(list(runtime), cls)
+    apply_overrides(TrainConfig(), train_items, what=f"{where} runtime")
+    apply_overrides(cls.config_class(), policy_items, what=f"{where} runtime")
 
 
 def runtime_variants(spec: RunSpec) -> dict[str, tuple[str, ...]]:
@@ -118,7 +176,6 @@ def runtime_variants(spec: RunSpec) -> dict[str, tuple[str, ...]]:
     every built-in experiment whose grid holds `spec` at the spec's profile: the variants a run
     evaluates right after training, while its weights are in memory. Raises UserError if two
     experiments give one variant name different settings."""
-    from mp1bench.errors import UserError
 
     out: dict[str, tuple[str, ...]] = {}
     for name in experiment_names():

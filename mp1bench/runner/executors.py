@@ -5,10 +5,14 @@ checkpoints on timeout or pre-emption). A failing run leaves error.json and neve
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import logging
 import multiprocessing as mp
 import os
+import signal
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,18 +99,77 @@ def _run_in_process(job: Job, results: Any, data: Any, threads: int) -> dict[str
     return RunJob(job, results, data, threads)()
 
 
+class SweepStopped(RuntimeError):
+    """A signal stopped a local sweep: the runs in flight checkpointed, no new run started."""
+
+    def __init__(self, signum: int, outcomes: list[dict[str, Any]], left: int) -> None:
+        name = signal.Signals(signum).name
+        super().__init__(f"{name}: {left} runs not finished; run the same command to resume")
+        self.outcomes = outcomes
+
+
+@contextmanager
+def _stop_requests() -> Iterator[dict[str, int]]:
+    """Record SIGTERM / SIGINT in the yielded dict for the duration of a sweep (a training run
+    inside hands its signal on to this handler after checkpointing)."""
+    flag: dict[str, int] = {}
+    sigs = (signal.SIGTERM, signal.SIGINT)
+    old = {s: signal.signal(s, lambda n, _f: flag.setdefault("signal", n)) for s in sigs}
+    try:
+        yield flag
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
 def run_local(
     jobs: list[Job], results: Any, data: Any, n_jobs: int = 1, progress: bool = True
 ) -> list[dict[str, Any]]:
-    """Run jobs one after another (n_jobs=1) or in n_jobs processes with their own threads."""
-    if n_jobs <= 1:
-        return [RunJob(j, results, data)() for j in tqdm(jobs, desc="sweep", disable=not progress)]
+    """Run jobs one after another (n_jobs=1) or in n_jobs processes with their own threads.
+
+    SIGTERM or SIGINT lets the runs in flight checkpoint, starts no new run and raises
+    SweepStopped once they have stopped."""
+    with _stop_requests() as stop:
+        if n_jobs <= 1:
+            out = []
+            for job in tqdm(jobs, desc="sweep", disable=not progress):
+                if stop:
+                    break
+                out.append(RunJob(job, results, data)())
+        else:
+            out = _run_pool(jobs, results, data, n_jobs, progress, stop)
+    finished = sum(o.get("status") == "done" for o in out)
+    if stop:
+        raise SweepStopped(stop["signal"], out, len(jobs) - finished)
+    return out
+
+
+def _run_pool(
+    jobs: list[Job], results: Any, data: Any, n_jobs: int, progress: bool, stop: dict[str, int]
+) -> list[dict[str, Any]]:
     threads = max(1, (os.cpu_count() or 1) // n_jobs)
     ctx = mp.get_context("spawn")
+    out: list[dict[str, Any]] = []
     with cf.ProcessPoolExecutor(n_jobs, mp_context=ctx) as pool:
         futures = [pool.submit(_run_in_process, j, results, data, threads) for j in jobs]
-        bar = tqdm(cf.as_completed(futures), total=len(futures), desc="sweep", disable=not progress)
-        return [f.result() for f in bar]
+        forwarded = False
+        bar = tqdm(total=len(futures), desc="sweep", disable=not progress)
+        pending = set(futures)
+        while pending:
+            done, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+            for f in done:
+                if not f.cancelled():
+                    out.append(f.result())
+                bar.update(1)
+            if stop and not forwarded:  # no new run; the running ones checkpoint and stop
+                forwarded = True
+                for f in pending:
+                    f.cancel()
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(proc.pid, signal.SIGTERM)
+        bar.close()
+    return out
 
 
 def run_debug(jobs: list[Job], results: Any, data: Any) -> list[dict[str, Any]]:

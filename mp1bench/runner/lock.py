@@ -23,12 +23,21 @@ def run_lock(folder: Path) -> Iterator[None]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError as exc:
-            raise RunBusy(f"{folder} is being run by another process") from exc
+            raise RunBusy(f"{folder} is locked by {_holder(folder)}") from exc
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         yield
     finally:
         os.close(fd)
+
+
+def _holder(folder: Path) -> str:
+    """Return "pid N" of the lock's holder as written in the lock file, or "another process"."""
+    try:
+        pid = (folder / "lock").read_text().strip()
+    except OSError:
+        pid = ""
+    return f"pid {pid}" if pid.isdigit() else "another process"
 
 
 def is_locked(folder: Path) -> bool:

@@ -32,7 +32,7 @@ demo: $(STAMP)
 
 table1 ablations curves: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS)
-	$(VENV)/bin/mp1bench report $@
+	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) --out results/$@_$(PROFILE)
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

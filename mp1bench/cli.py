@@ -164,11 +164,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from mp1bench.registry import get_policy_class
     from mp1bench.runner.lock import RunBusy, run_lock
     from mp1bench.store import RunDir
-    from mp1bench.train import NonFiniteLoss, Preempted, train
+    from mp1bench.train import NonFiniteLoss, Preempted, configs_of, train
 
     overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
     runtime = [*runtime, *args.runtime]
     spec, _, _, prof = resolve(args.method, args.task, _seed(args.seed), args.profile, overrides)
+    configs_of(spec, runtime)  # runtime values are checked before anything is written
     run = RunDir.of(spec.run_id, args.results)
     print(f"run {spec.run_id}: {run.path}", flush=True)
     if runtime:
@@ -237,12 +238,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not todo:
         return 0
     if args.executor in ("slurm", "submitit-local"):
+        cpus, mem_gb = executors.default_resources(todo)
         opts = executors.SlurmOptions(
             partition=args.partition,
             time_min=args.time,
             gpus=args.gpus,
-            cpus=args.cpus,
-            mem_gb=args.mem_gb,
+            cpus=args.cpus or cpus,
+            mem_gb=args.mem_gb or (mem_gb if args.cpus is None else 4.0 * args.cpus),
             array_parallelism=args.array_parallelism,
             signal_delay_s=args.signal_delay,
             extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
@@ -308,7 +310,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from mp1bench.report import build_report
 
-    print(build_report(args.experiment, results_root=args.results, out=args.out))
+    print(build_report(args.experiment, args.results, args.out, args.profile))
     return 0
 
 
@@ -433,7 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--partition")
         p.add_argument("--time", type=int, default=600, help="slurm: minutes per job")
         p.add_argument("--gpus", type=int, default=0)
-        p.add_argument("--cpus", type=int, default=4)
+        p.add_argument(
+            "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
+        )
         p.add_argument("--mem-gb", type=float, default=None)
         p.add_argument("--array-parallelism", type=int, default=64)
         p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
@@ -443,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment")
     p.add_argument("--results", default=None)
     p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
+    p.add_argument("--profile", help="the profile whose runs to report (default: the experiment's)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("latency", help="time predict_action (and a training step) per method")

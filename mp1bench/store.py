@@ -122,8 +122,11 @@ class RunDir:
     def read_evals(self) -> list[dict[str, Any]]:
         """Return the in-training evaluation records, one per epoch (first record wins)."""
         seen: dict[int, dict[str, Any]] = {}
-        for rec in read_jsonl(self.evals):
-            seen.setdefault(int(rec["epoch"]), rec)
+        for i, rec in enumerate(read_jsonl(self.evals)):
+            epoch = rec.get("epoch") if isinstance(rec, dict) else None
+            if not isinstance(epoch, int) or "success_rate" not in rec:
+                raise UserError(f"{self.evals} line {i + 1} is not an evaluation record")
+            seen.setdefault(epoch, rec)
         return [seen[e] for e in sorted(seen)]
 
     def save_checkpoint(self, state: dict[str, Any]) -> None:
@@ -138,6 +141,18 @@ class RunDir:
             Path(tmp).unlink(missing_ok=True)
             raise
 
+    def variant_error(self, variant: str) -> Path:
+        """Return the file that records why inference-only variant `variant` failed."""
+        return self.extra_evals / f"{variant}.error.json"
+
+    def load_weights(self) -> dict[str, Any]:
+        """Return final.pt (weights_only=True); raises UserError (one line) if unreadable."""
+        try:
+            return torch.load(self.final, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise UserError(f"weights {self.final} are unreadable ({first}); delete them") from exc
+
     def load_checkpoint(self) -> dict[str, Any] | None:
         """Return the last checkpoint (loaded with weights_only=True), or None if absent."""
         if not self.ckpt.exists():
@@ -145,4 +160,5 @@ class RunDir:
         try:
             return torch.load(self.ckpt, map_location="cpu", weights_only=True)
         except Exception as exc:
-            raise UserError(f"checkpoint {self.ckpt} is unreadable ({exc}); delete it") from exc
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise UserError(f"checkpoint {self.ckpt} is unreadable ({first}); delete it") from exc

@@ -296,9 +296,7 @@ class Trainer:
                 f"run {self.spec.run_id} finished elsewhere: its weights {final} are not here"
             )
         policy = self._setup()
-        policy.load_state_dict(
-            torch.load(final, map_location=self.device, weights_only=True)["ema"]
-        )
+        policy.load_state_dict(self.run.load_weights()["ema"])
         seeds = self._seeds(episodes)
         envs = self._make_envs(seeds[0])
         try:

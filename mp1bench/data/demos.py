@@ -173,7 +173,7 @@ def generate_demos(
     except OSError as exc:  # a read-only data root: a complete, current store is still usable
         if not path.exists():
             raise UserError(f"cannot write demos under {path.parent}: {exc.strerror}") from exc
-        if _reusable(suite, info, path, n, points) is None:
+        if _reusable(suite, info, path, n, points) is not None:
             raise UserError(f"demo store {path} is stale and {path.parent} is read-only") from exc
         return path
     try:

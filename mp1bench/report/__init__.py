@@ -6,12 +6,16 @@ from pathlib import Path
 
 
 def build_report(
-    experiment: str, results_root: str | Path | None = None, out: str | Path | None = None
+    experiment: str,
+    results_root: str | Path | None = None,
+    out: str | Path | None = None,
+    profile: str | None = None,
 ) -> Path:
-    """Write the report of `experiment` and return the path of its REPORT.md (see build.py)."""
+    """Write the report of `experiment` at `profile` (default: the experiment's) and return
+    the path of its REPORT.md (see build.py)."""
     from mp1bench.report.build import build_report as _build
 
-    return _build(experiment, results_root=results_root, out=out)
+    return _build(experiment, results_root=results_root, out=out, profile=profile)
 
 
 __all__ = ["build_report"]

@@ -339,7 +339,10 @@ def _video_lines(df: pd.DataFrame, out_dir: Path) -> list[str]:
 
 
 def build_report(
-    experiment: str, results_root: str | Path | None = None, out: str | Path | None = None
+    experiment: str,
+    results_root: str | Path | None = None,
+    out: str | Path | None = None,
+    profile: str | None = None,
 ) -> Path:
     """Write the tables (<out>/tables/*.{md,tex,csv}), figures (<out>/figures/*.png) and
     <out>/REPORT.md of `experiment` (default out: <results>/reports/<name>) and return the path
@@ -352,7 +355,7 @@ def build_report(
     name = exp["name"]
     out_dir = Path(out) if out is not None else root / "reports" / name
     tdir, fdir = out_dir / "tables", out_dir / "figures"
-    df = collect(experiment, root)
+    df = collect(experiment, root, profile)
     tasks = agg.per_task(df)
     tdir.mkdir(parents=True, exist_ok=True)
     tasks.to_csv(tdir / "cells.csv", index=False)

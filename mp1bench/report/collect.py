@@ -8,6 +8,7 @@ from typing import Any
 
 import pandas as pd
 
+from mp1bench.errors import UserError
 from mp1bench.report import protocols
 from mp1bench.store import RunDir, read_json, read_jsonl
 
@@ -138,14 +139,17 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
     }
 
 
-def collect(experiment: str, results_root: str | Path | None = None) -> pd.DataFrame:
-    """Return one row per grid cell of `experiment` (columns `COLUMNS`); cells whose run is
-    absent, unfinished or whose task is not installed have state "missing". Raises UserError
-    for an unknown experiment or a corrupt run file."""
+def collect(
+    experiment: str, results_root: str | Path | None = None, profile: str | None = None
+) -> pd.DataFrame:
+    """Return one row per grid cell of `experiment` at `profile` (default: the experiment's)
+    (columns `COLUMNS`); cells whose run is absent, unfinished, failed, whose record is corrupt
+    or whose task is not installed have state "missing" and say why. Raises UserError for an
+    unknown experiment."""
     from mp1bench.runner import _task_list, expand, load_experiment
 
     exp = load_experiment(experiment)
-    expansion = expand(experiment)
+    expansion = expand(experiment, profile=profile)
     groups = {g.get("name", "main"): g for g in exp.get("grid", [])}
     rows: list[dict[str, Any]] = []
     for job in expansion.jobs:
@@ -166,15 +170,11 @@ def collect(experiment: str, results_root: str | Path | None = None) -> pd.DataF
             eval_episodes=job.spec.train.get("eval_episodes"),
             **_task_meta(job.spec.task),
         )
-        row.update(
-            {
-                k: v
-                for k, v in _read_run(
-                    RunDir.of(job.spec.run_id, results_root), runtime, job.variant
-                ).items()
-                if v is not None
-            }
-        )
+        try:
+            measured = _read_run(RunDir.of(job.spec.run_id, results_root), runtime, job.variant)
+        except (UserError, KeyError, TypeError, ValueError) as exc:  # a corrupt record: its cell
+            measured = {"state": "missing", "detail": f"failed: corrupt record ({exc})"[:160]}
+        row.update({k: v for k, v in measured.items() if v is not None})
         rows.append(row)
     missing = set(expansion.missing_tasks)
     for gname, group in groups.items():

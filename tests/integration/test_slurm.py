@@ -115,9 +115,7 @@ def sweep(exp, tmp_path, *extra, jobs, timeout=120):
         str(tmp_path / "results"),
         "--data",
         str(tmp_path / "data"),
-        "--cpus",
-        "1",
-        *extra,
+        *extra,  # no --cpus / --mem-gb: the profile's defaults (1 CPU, 4 GB) must fit the node
         timeout=timeout,
     )
     for found in re.findall(r"\(slurm: ([\d, ]+)\)", out.stdout):
@@ -172,6 +170,15 @@ def test_sweep_is_a_job_array_that_finishes(fake_plugin, tmp_path, slurm_jobs):
     for rid in run_ids(exp):
         where = read_json(RunDir.of(rid, tmp_path / "results").summary)["where"]
         assert where["slurm_array_job_id"] == slurm_jobs[0]
+
+
+def test_a_request_no_node_can_hold_is_refused_before_submission(fake_plugin, tmp_path, slurm_jobs):
+    exp = setup_files(tmp_path, GRID_4)
+    out = sweep(exp, tmp_path, "--cpus", "999", jobs=slurm_jobs)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert "offers 999 CPUs" in out.stderr and not slurm_jobs
+    out = sweep(exp, tmp_path, "--partition", "nosuch", jobs=slurm_jobs)
+    assert out.returncode == 2 and "unknown Slurm partition 'nosuch'" in out.stderr
 
 
 def test_time_limit_requeues_and_resumes_from_checkpoint(fake_plugin, tmp_path, slurm_jobs):

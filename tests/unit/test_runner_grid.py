@@ -1,5 +1,6 @@
 """Experiment files expand to the right specs; locks are exclusive and never stale."""
 
+import re
 import signal
 import subprocess
 import sys
@@ -54,7 +55,10 @@ def test_training_ablations_are_distinct_runs():
 
 def test_every_builtin_experiment_expands():
     for name in experiment_names():
-        expand(name)
+        jobs = expand(name).jobs
+        assert jobs, name
+        cells = [(j.group, j.variant, j.spec.method, j.spec.task, j.spec.seed) for j in jobs]
+        assert len(set(cells)) == len(cells), name  # every grid cell once
 
 
 def test_unknown_experiment():
@@ -87,3 +91,28 @@ def test_lock_of_a_killed_process_is_not_stale(tmp_path):
     assert not is_locked(tmp_path)
     with run_lock(tmp_path):
         pass
+
+
+def test_slurm_request_checked_against_the_partition():
+    from mp1bench.errors import UserError
+    from mp1bench.runner.executors import SlurmOptions, check_request, parse_sinfo
+
+    nodes = parse_sinfo(
+        "debug*|2|22000|(null)|infinite\ngpu|16|128000|gpu:a100:4(S:0-1)|2-00:00:00\n"
+    )
+    assert [(n.partition, n.default, n.cpus, n.gpus, n.max_min) for n in nodes] == [
+        ("debug", True, 2, 0, float("inf")),
+        ("gpu", False, 16, 4, 2880.0),
+    ]
+    check_request(SlurmOptions(cpus=1, mem_gb=4), nodes)  # the cpu profile's default fits
+    check_request(SlurmOptions(partition="gpu", cpus=8, gpus=4, time_min=600), nodes)
+    for opts, words in [
+        (SlurmOptions(cpus=4), "offers 4 CPUs (at most 2)"),
+        (SlurmOptions(cpus=1, mem_gb=44), "GB of memory"),
+        (SlurmOptions(gpus=1), "offers 1 GPUs"),
+        (SlurmOptions(partition="gpu", time_min=3000), "3000 minutes (at most 2880)"),
+        (SlurmOptions(partition="gpus"), "Did you mean 'gpu'?"),
+    ]:
+        with pytest.raises(UserError, match=re.escape(words)):
+            check_request(opts, nodes)
+    check_request(SlurmOptions(cpus=64), [])  # nothing known: Slurm judges

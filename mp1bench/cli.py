@@ -228,9 +228,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     exp = _expansion(args)
     todo = pending(exp.jobs, args.results)
+    n_var = sum(bool(j.runtime) for j in exp.jobs)
+    n_todo_var = sum(bool(j.runtime) for j in todo)
+    what = f"{len(exp.jobs) - n_var} runs" + (
+        f" and {n_var} inference-only variants" if n_var else ""
+    )
+    left = f"{len(todo) - n_todo_var} runs and {n_todo_var} variants" if n_var else f"{len(todo)}"
     print(
-        f"{exp.name} [{exp.profile} profile]: {len(exp.jobs)} runs, {len(exp.jobs) - len(todo)} "
-        f"done or running, {len(todo)} to run with the {args.executor} executor"
+        f"{exp.name} [{exp.profile} profile]: {what}, {len(exp.jobs) - len(todo)} "
+        f"done or running, {left} to run with the {args.executor} executor"
     )
     if args.dry_run:
         _print_cost(exp, todo, args.results)
@@ -310,7 +316,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from mp1bench.report import build_report
 
-    print(build_report(args.experiment, args.results, args.out, args.profile))
+    seeds = [_seed(s) for s in _split(args.seeds)] or None
+    print(build_report(args.experiment, args.results, args.out, args.profile, seeds))
     return 0
 
 
@@ -448,6 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", default=None)
     p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
     p.add_argument("--profile", help="the profile whose runs to report (default: the experiment's)")
+    p.add_argument("--seeds", nargs="+", help="only these seeds (e.g. 0 for a first tier)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("latency", help="time predict_action (and a training step) per method")

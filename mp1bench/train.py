@@ -370,6 +370,9 @@ class Trainer:
             set_rng_states(ckpt)
             start, step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
             log.info("resuming %s from epoch %d", spec.run_id, start)
+        else:  # records of an attempt whose weights are gone (another machine): start afresh
+            for path in (self.run.evals, self.run.train_log):
+                path.unlink(missing_ok=True)
         # epochs trained after the checkpoint are trained again: their log lines go
         kept = [r for r in read_jsonl(self.run.train_log) if r.get("epoch", -1) < start]
         if self.run.train_log.exists():

@@ -10,12 +10,13 @@ def build_report(
     results_root: str | Path | None = None,
     out: str | Path | None = None,
     profile: str | None = None,
+    seeds: list[int] | None = None,
 ) -> Path:
     """Write the report of `experiment` at `profile` (default: the experiment's) and return
     the path of its REPORT.md (see build.py)."""
     from mp1bench.report.build import build_report as _build
 
-    return _build(experiment, results_root=results_root, out=out, profile=profile)
+    return _build(experiment, results_root=results_root, out=out, profile=profile, seeds=seeds)
 
 
 __all__ = ["build_report"]

@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 from mp1bench.report import aggregate as agg
+from mp1bench.report import beside_paper as bp
 from mp1bench.report import paper, plots, protocols
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
@@ -324,6 +325,37 @@ def _figures(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> dict[str, Pat
     return out
 
 
+def _beside(
+    df: pd.DataFrame, tasks: pd.DataFrame, root: Path, reference: str | None
+) -> dict[str, tuple[pd.DataFrame, str, str]]:
+    """Return the tables that set the runs beside the paper (see beside_paper.py);
+    `reference` is the experiment's reference method (improvement is of it over the others)."""
+    out: dict[str, tuple[pd.DataFrame, str, str]] = {}
+    main_cells = agg.main_rows(df)
+    if (main_cells.state == "done").any():
+        out["suite_iqm"] = (
+            bp.suite_table(main_cells, reference),
+            "Robust statistics per suite: IQM of top-5 success and probability of improvement",
+            "95% percentile intervals, 2000 seeded resamples; 'Interval' says which bootstrap",
+        )
+    nfe = bp.nfe_table(tasks)
+    if len(nfe):
+        out["nfe_ddim"] = (
+            nfe,
+            "Success (%) vs NFE / DDIM steps: re-evaluations of the final weights",
+            "mean over tasks of one re-evaluation per run (the inference-only variants)",
+        )
+    lat, source = bp.latency_table(root)
+    if len(lat):
+        out["latency"] = (
+            lat,
+            "Inference time: a dedicated `mp1bench latency` run beside the paper's RTX 4090",
+            f"ours {source}, untrained weights at the named size; the paper's on an RTX 4090 "
+            "at the paper's size: not the same machine, nor the same size",
+        )
+    return out
+
+
 def _video_lines(df: pd.DataFrame, out_dir: Path) -> list[str]:
     """Return the report's links to the final evaluation's rollout videos (none: no lines)."""
     import os
@@ -343,6 +375,7 @@ def build_report(
     results_root: str | Path | None = None,
     out: str | Path | None = None,
     profile: str | None = None,
+    seeds: list[int] | None = None,
 ) -> Path:
     """Write the tables (<out>/tables/*.{md,tex,csv}), figures (<out>/figures/*.png) and
     <out>/REPORT.md of `experiment` (default out: <results>/reports/<name>) and return the path
@@ -355,12 +388,17 @@ def build_report(
     name = exp["name"]
     out_dir = Path(out) if out is not None else root / "reports" / name
     tdir, fdir = out_dir / "tables", out_dir / "figures"
-    df = collect(experiment, root, profile)
+    df = collect(experiment, root, profile, seeds)
     tasks = agg.per_task(df)
     tdir.mkdir(parents=True, exist_ok=True)
     tasks.to_csv(tdir / "cells.csv", index=False)
     prov = agg.provenance(df)
+    reference = exp.get("reference")
+    main_cells = agg.main_rows(df)
+    main = _dedup(tasks[tasks.variant.eq("default") & tasks.runtime.map(lambda r: not r)])
+    points, corr = bp.ours_vs_paper(main)
     lines = [f"# Report: {name}", "", tb.caption_of(f"Experiment {name}", prov), ""]
+    lines += bp.summary_lines(df, main, reference, corr)
     lines += [f"- note: {n}" for n in exp.get("notes", [])]
     lines += [
         f"- std: population std over seeds (ddof={protocols.DEFAULT_DDOF}); the paper does not "
@@ -373,7 +411,10 @@ def build_report(
         "## Tables",
         "",
     ]
-    for tname, (table, title, extra) in _tables(df, tasks).items():
+    for tname, (table, title, extra) in {
+        **_tables(df, tasks),
+        **_beside(df, tasks, root, reference),
+    }.items():
         cells = df
         if tname in ("dispersive", "flow_ratio", "cfg_form"):
             cells = df[df.group == tname]
@@ -389,7 +430,17 @@ def build_report(
             "",
         ]
     lines += ["## Figures", ""]
-    for fname, res in _figures(df, tasks, fdir).items():
+    figures = _figures(df, tasks, fdir)
+    title = "Ours against the paper" + "".join(
+        f"; {k.replace('_', ' ')} {v:.2f}" for k, v in corr.items() if k.endswith("rho")
+    )
+    sub_text = tb.caption_of("", agg.provenance(main_cells))
+    figures["ours_vs_paper"] = (
+        plots.ours_vs_paper_plot(points, fdir / "ours_vs_paper.png", sub_text, title)
+        if len(points)
+        else "no data (no finished run in a column the paper reports)"
+    )
+    for fname, res in figures.items():
         if isinstance(res, Path):
             lines += [f"### {fname}", "", f"![{fname}](figures/{res.name})", ""]
         else:

@@ -140,7 +140,10 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
 
 
 def collect(
-    experiment: str, results_root: str | Path | None = None, profile: str | None = None
+    experiment: str,
+    results_root: str | Path | None = None,
+    profile: str | None = None,
+    seeds: list[int] | None = None,
 ) -> pd.DataFrame:
     """Return one row per grid cell of `experiment` at `profile` (default: the experiment's)
     (columns `COLUMNS`); cells whose run is absent, unfinished, failed, whose record is corrupt
@@ -149,7 +152,7 @@ def collect(
     from mp1bench.runner import _task_list, expand, load_experiment
 
     exp = load_experiment(experiment)
-    expansion = expand(experiment, profile=profile)
+    expansion = expand(experiment, seeds=seeds, profile=profile)
     groups = {g.get("name", "main"): g for g in exp.get("grid", [])}
     rows: list[dict[str, Any]] = []
     for job in expansion.jobs:
@@ -182,7 +185,7 @@ def collect(
         for task in (t for t in tasks if t in missing):
             for variant in group.get("variants", [{"name": "default"}]):
                 for method in group["methods"]:
-                    for seed in group["seeds"]:
+                    for seed in (s for s in group["seeds"] if not seeds or s in seeds):
                         rows.append(
                             _empty(
                                 group=gname,

@@ -104,3 +104,24 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     ax.set_xlabel("IQM of top-5 success over tasks x seeds (%), 95% stratified bootstrap CI")
     ax.set_title("Interquartile mean per method")
     return _save(fig, path, subtitle)
+
+
+def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: str) -> Path:
+    """Draw our success (%) against the paper's, one point per method and column (columns
+    method, column, ours, paper), with the diagonal y = x."""
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    markers = {"adroit-hammer": "^", "adroit-door": "v", "adroit-pen": "<"}
+    for method, g in points.groupby("method", sort=False):
+        colour = ax.scatter([], [], label=method).get_facecolor()[0]
+        for _, p in g.iterrows():
+            ax.scatter(p["paper"], p["ours"], color=colour, marker=markers.get(p["column"], "o"))
+            ax.annotate(p["column"], (p["paper"], p["ours"]), xytext=(3, 3), fontsize=6,
+                        textcoords="offset points")  # fmt: skip
+    ax.plot([0, 100], [0, 100], color="grey", linewidth=0.8, linestyle="--")
+    ax.set_xlim(0, 100)
+    ax.set_ylim(0, 100)
+    ax.set_xlabel("paper: success rate (%)")
+    ax.set_ylabel("ours: success rate (%)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    return _save(fig, path, subtitle)

@@ -62,6 +62,46 @@ def stratified_bootstrap_ci(
     return point, float(lo), float(hi)
 
 
+def task_bootstrap_ci(
+    scores: Scores,
+    statistic: Callable[..., np.ndarray] = iqm,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """Return (point, low, high): the percentile interval of `statistic` over `reps` draws of
+    the tasks with replacement (each task's scores kept whole). With one seed per task the
+    stratified bootstrap has nothing to resample; this interval is the uncertainty from which
+    tasks were run, not from seed-to-seed noise (the paper's tasks are a fixed set, so it
+    overstates nothing about seeds and says nothing about them)."""
+    rows = _rows(scores)
+    point = float(statistic(np.concatenate(rows)[None, :], axis=1)[0])
+    rng = np.random.default_rng(seed)
+    boot = np.empty(reps)
+    for i in range(reps):
+        pick = rng.integers(0, len(rows), size=len(rows))
+        boot[i] = float(statistic(np.concatenate([rows[j] for j in pick])[None, :], axis=1)[0])
+    a = (1.0 - confidence) / 2.0
+    lo, hi = np.quantile(boot, [a, 1.0 - a])
+    return point, float(lo), float(hi)
+
+
+def task_bootstrap_poi(
+    x: Scores, y: Scores, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
+    """Return (P(X > Y), low, high) with the interval from resampling tasks (see
+    `task_bootstrap_ci`); rows of x and y are the same tasks."""
+    xr, yr = _rows(x), _rows(y)
+    if len(xr) != len(yr):
+        raise ValueError(f"x has {len(xr)} tasks and y has {len(yr)}")
+    per_task = np.array([_poi_task(a, b) for a, b in zip(xr, yr)])
+    rng = np.random.default_rng(seed)
+    boot = per_task[rng.integers(0, len(per_task), size=(reps, len(per_task)))].mean(axis=1)
+    a = (1.0 - confidence) / 2.0
+    lo, hi = np.quantile(boot, [a, 1.0 - a])
+    return float(per_task.mean()), float(lo), float(hi)
+
+
 def _poi_task(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Return P(X > Y) + P(X = Y)/2 over the last axis pairs of x (..., n) and y (..., m)."""
     diff = x[..., :, None] - y[..., None, :]

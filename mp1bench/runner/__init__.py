@@ -53,7 +53,7 @@ def load_experiment(name: str) -> dict[str, Any]:
     return data
 
 
-EXPERIMENT_KEYS = ("name", "profile", "notes", "description", "grid")
+EXPERIMENT_KEYS = ("name", "profile", "notes", "description", "reference", "grid")
 GRID_KEYS = ("name", "methods", "tasks", "seeds", "variants", "overrides", "profile")
 VARIANT_KEYS = ("name", "overrides", "runtime")
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats as sps
 
 from mp1bench.report import paper, protocols, stats
 
@@ -105,3 +106,15 @@ def test_paper_cells_match_the_seed_text():
     flow = paper.load_paper().query("table == 'flow_ratio'")
     assert set(flow.method) == {"0 (r = t)", "0.25", "0.50", "0.75", "1.0"}
     assert flow.note.str.contains("share_r_equals_t = 1 - 0 = 1").any()
+
+
+def test_task_bootstrap_interval_with_one_seed_per_task():
+    from mp1bench.report.stats import task_bootstrap_ci, task_bootstrap_poi
+
+    scores = np.array([[0.1], [0.5], [0.9], [0.3]])
+    point, lo, hi = task_bootstrap_ci(scores, seed=0)
+    assert point == pytest.approx(float(sps.trim_mean(scores.ravel(), 0.25)))
+    assert lo < point < hi  # tasks differ: resampling them gives an interval
+    assert task_bootstrap_ci(scores, seed=0) == (point, lo, hi)  # seeded
+    p, plo, phi = task_bootstrap_poi(scores, scores * 0 + 0.4)
+    assert p == pytest.approx(0.5) and 0.0 <= plo <= p <= phi <= 1.0

@@ -16,10 +16,14 @@ from mp1bench.runner.lock import RunBusy, is_locked, run_lock
 def test_table1_expands_to_444_runs():
     exp = expand("table1")
     assert exp.profile == "paper"
-    assert len(exp.jobs) == 37 * 4 * 3 == 444
-    assert len({j.spec.run_id for j in exp.jobs}) == len(exp.jobs)
+    train = [j for j in exp.jobs if not j.runtime]
+    assert len(train) == 37 * 4 * 3 == 444
+    assert len({j.spec.run_id for j in train}) == len(train)
+    variants = [j for j in exp.jobs if j.runtime]  # NFE (MP1, FlowPolicy) and DDIM (DP3)
+    assert len(variants) == 37 * 3 * (2 * 4 + 4)
+    assert {j.spec.run_id for j in variants} <= {j.spec.run_id for j in train}
     assert exp.missing_tasks == []
-    adroit = [j for j in exp.jobs if j.spec.task.startswith("adroit-")]
+    adroit = [j for j in train if j.spec.task.startswith("adroit-")]
     assert len(adroit) == 3 * 4 * 3 and all(j.spec.train["epochs"] == 3000 for j in adroit)
 
 
@@ -27,12 +31,14 @@ def test_dry_run_of_table1_lists_444_runs(capsys):
     from mp1bench.cli import main
 
     assert main(["sweep", "table1", "--dry-run"]) == 0
-    assert "table1 [paper profile]: 444 runs" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "table1 [paper profile]: 444 runs and 1332 inference-only variants" in out
 
 
 def test_filters():
     exp = expand("table1", tasks=["door-open"], methods=["mp1", "dp3"], seeds=[1])
-    assert sorted((j.spec.method, j.spec.task, j.spec.seed) for j in exp.jobs) == [
+    train = [j for j in exp.jobs if not j.runtime]
+    assert sorted((j.spec.method, j.spec.task, j.spec.seed) for j in train) == [
         ("dp3", "door-open", 1),
         ("mp1", "door-open", 1),
     ]

@@ -1,0 +1,27 @@
+"""The committed Table-1 report (results/table1_cpu/) is what the report code makes from the
+committed run records (results/records/) and latency run (results/latency/)."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from mp1bench.report import build_report
+
+ROOT = Path(__file__).resolve().parents[2]
+COMMITTED = ROOT / "results" / "table1_cpu"
+
+
+@pytest.mark.skipif(not COMMITTED.exists(), reason="no committed table1_cpu report")
+def test_committed_tables_are_rebuilt_from_the_committed_records(tmp_path):
+    results = tmp_path / "results"
+    for part in ("records", "latency"):
+        if (ROOT / "results" / part).exists():
+            shutil.copytree(ROOT / "results" / part, results / part)
+    out = tmp_path / "report"
+    build_report("table1", results, out, profile="cpu", seeds=[0])
+    committed = sorted((COMMITTED / "tables").glob("*.[mc][ds]*"))
+    assert committed, "the committed report has no tables"
+    for path in committed:
+        rebuilt = out / "tables" / path.name
+        assert rebuilt.read_text() == path.read_text(), path.name

@@ -325,12 +325,16 @@ ENV_STEP_MS = 7.0  # Meta-World step + 512-point observation on 2 CPU cores (obs
 
 
 def _cmd_latency(args: argparse.Namespace) -> int:
+    from mp1bench import registry
     from mp1bench.latency import markdown_table, measure_latency
     from mp1bench.store import results_root, write_json
 
     reps = args.reps or (20 if args.size == "paper" else 50)
+    methods = _split(args.methods) or registry.POLICIES.names()
+    for method in methods:
+        registry.get_policy_class(method)  # unknown names fail here, in one line
     rows = measure_latency(
-        args.methods,
+        methods,
         size=args.size,
         device=args.device,
         batch=args.batch,
@@ -377,12 +381,21 @@ def _print_cost(exp, jobs, results) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every sub-command."""
-    parser = _Parser(prog="mp1bench", description=__doc__)
+    parser = _Parser(
+        prog="mp1bench",
+        description="Train and compare point-cloud manipulation policies (MP1, DP3, Simple DP3, "
+        "FlowPolicy) on Meta-World and Adroit, and turn the runs into the paper's tables.",
+        epilog="Example: mp1bench train mp1 door-open --profile cpu; mp1bench COMMAND --help",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("list", help="list installed policies or tasks")
-    p.add_argument("what", choices=["policies", "tasks"])
+    p = sub.add_parser(
+        "list",
+        help="list installed policies or tasks",
+        epilog="Example: mp1bench list tasks --table1",
+    )
+    p.add_argument("what", choices=["policies", "tasks"], help="policies or tasks")
     p.add_argument("--table1", action="store_true", help="only the paper's Table 1 tasks")
     p.set_defaults(func=_cmd_list)
 
@@ -390,20 +403,24 @@ def build_parser() -> argparse.ArgumentParser:
         "config",
         help="print the train and policy settings a run would use",
         description="Print the resolved train and policy settings, versions and task settings "
-        "of METHOD on TASK under PROFILE, after key=value overrides. "
-        "Example: mp1bench config mp1 --profile released --task door-open",
+        "of METHOD on TASK under PROFILE, after key=value overrides.",
+        epilog="Example: mp1bench config mp1 --profile released --task door-open",
     )
-    p.add_argument("method")
-    p.add_argument("overrides", nargs="*", metavar="key=value")
+    p.add_argument("method", help="a registered policy (mp1bench list policies)")
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="settings to change")
     p.add_argument("--profile", default="cpu", help="profile name or TOML path (default: cpu)")
     p.add_argument("--task", help="task (its suite's profile section applies; default: the first)")
     p.add_argument("--json", action="store_true", help="print JSON instead of TOML-like lines")
     p.set_defaults(func=_cmd_config)
 
-    p = sub.add_parser("train", help="train and evaluate one method on one task")
-    p.add_argument("method")
-    p.add_argument("task")
-    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser(
+        "train",
+        help="train and evaluate one method on one task",
+        epilog="Example: mp1bench train mp1 door-open --profile cpu --seed 1 lr=3e-4",
+    )
+    p.add_argument("method", help="a registered policy (mp1bench list policies)")
+    p.add_argument("task", help="a task of an installed suite (mp1bench list tasks)")
+    p.add_argument("--seed", type=int, default=0, help="training and evaluation seed (default 0)")
     p.add_argument("--profile", default="smoke", help="smoke | cpu | paper | path/to/profile.toml")
     p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
     p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
@@ -415,69 +432,103 @@ def build_parser() -> argparse.ArgumentParser:
         help="inference-only setting (device, inference_path, nfe, ddim_steps), not part of the"
         " run id (a bare key=value of one of these is moved here)",
     )
-    p.add_argument("overrides", nargs="*", metavar="key=value")
+    p.add_argument(
+        "overrides", nargs="*", metavar="key=value", help="train or policy settings to change"
+    )
     p.set_defaults(func=_cmd_train)
 
     for name, func, text in (
         ("sweep", _cmd_sweep, "run every pending run of an experiment"),
         ("status", _cmd_status, "show the state of every run of an experiment"),
     ):
-        p = sub.add_parser(name, help=text)
+        p = sub.add_parser(
+            name,
+            help=text,
+            epilog=f"Example: mp1bench {name} table1 --profile cpu --seeds 0 --tasks push reach",
+        )
         p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
         p.add_argument("--tasks", nargs="+", help="only these tasks (a b or a,b)")
         p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
         p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
         p.add_argument("--profile", help="override the experiment's profile")
-        p.add_argument("--results", default=None)
-        p.add_argument("--data", default=None)
+        p.add_argument("--results", default=None, help="results root (default ./results)")
+        p.add_argument("--data", default=None, help="demo root (default ./data)")
         p.set_defaults(func=func)
         if name == "status":
             continue
         p.add_argument(
-            "--executor", choices=["local", "debug", "slurm", "submitit-local"], default="local"
+            "--executor",
+            choices=["local", "debug", "slurm", "submitit-local"],
+            default="local",
+            help="where runs go: this machine (local), in-process raising errors (debug), "
+            "Slurm job arrays, or submitit's local executor",
         )
         p.add_argument("--jobs", type=int, default=1, help="local: parallel processes")
         p.add_argument("--dry-run", action="store_true", help="print what would run")
         p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
-        p.add_argument("--partition")
+        p.add_argument("--partition", help="slurm: partition (default: the cluster's)")
         p.add_argument("--time", type=int, default=600, help="slurm: minutes per job")
-        p.add_argument("--gpus", type=int, default=0)
+        p.add_argument("--gpus", type=int, default=0, help="slurm: GPUs per run (default 0)")
         p.add_argument(
             "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
         )
-        p.add_argument("--mem-gb", type=float, default=None)
-        p.add_argument("--array-parallelism", type=int, default=64)
+        p.add_argument(
+            "--mem-gb", type=float, default=None, help="slurm: memory per run (default 4 per CPU)"
+        )
+        p.add_argument(
+            "--array-parallelism", type=int, default=64, help="slurm: array tasks at once"
+        )
         p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
-        p.add_argument("--slurm-extra", action="append", default=[], metavar="key=value")
+        p.add_argument(
+            "--slurm-extra",
+            action="append",
+            default=[],
+            metavar="key=value",
+            help="slurm: any other sbatch option (repeatable)",
+        )
 
-    p = sub.add_parser("report", help="tables and figures of an experiment from stored runs")
-    p.add_argument("experiment")
-    p.add_argument("--results", default=None)
+    p = sub.add_parser(
+        "report",
+        help="tables and figures of an experiment from stored runs",
+        epilog="Example: mp1bench report table1 --profile cpu --seeds 0 --out results/table1_cpu",
+    )
+    p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
+    p.add_argument("--results", default=None, help="results root (default ./results)")
     p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
     p.add_argument("--profile", help="the profile whose runs to report (default: the experiment's)")
     p.add_argument("--seeds", nargs="+", help="only these seeds (e.g. 0 for a first tier)")
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("latency", help="time predict_action (and a training step) per method")
-    p.add_argument("--methods", nargs="+", default=["mp1", "flowpolicy", "dp3", "simple_dp3"])
-    p.add_argument("--size", choices=["cpu", "paper"], default="cpu")
-    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    p.add_argument("--batch", type=int, default=1)
+    p = sub.add_parser(
+        "latency",
+        help="time predict_action (and a training step) per method",
+        epilog="Example: mp1bench latency --size cpu --train",
+    )
+    p.add_argument(
+        "--methods", nargs="+", default=None, help="methods to time (default: every policy)"
+    )
+    p.add_argument("--size", choices=["cpu", "paper"], default="cpu", help="network sizes")
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu", help="where to time")
+    p.add_argument("--batch", type=int, default=1, help="observations per call (default 1)")
     p.add_argument("--reps", type=int, default=0, help="repetitions (default 50 cpu / 20 paper)")
     p.add_argument("--train", action="store_true", help="also time one training step")
     p.add_argument("--fast", action="store_true", help="the fast inference path")
-    p.add_argument("--results", default=None)
+    p.add_argument("--results", default=None, help="results root (writes <results>/latency/)")
     p.set_defaults(func=_cmd_latency)
 
     p = sub.add_parser(
         "tasks",
         help="check the installed tasks: expert success, demo cost, object visibility",
         description="Check tasks: run each task's expert on the demo seeds and count the "
-        "points of the policy's cloud on the task's objects (segmentation rendering). "
-        "Example: mp1bench tasks check door-open push --episodes 5",
+        "points of the policy's cloud on the task's objects (segmentation rendering).",
+        epilog="Example: mp1bench tasks check door-open push --episodes 5",
     )
     tsub = p.add_subparsers(dest="tasks_command", required=True, parser_class=_Parser)
-    q = tsub.add_parser("check", help="expert success, demo seconds and object visibility")
+    q = tsub.add_parser(
+        "check",
+        help="expert success, demo seconds and object visibility",
+        epilog="Example: mp1bench tasks check door-open push --episodes 5 --out results/check",
+    )
     q.add_argument("tasks", nargs="*", help="tasks (default: every task of every suite)")
     q.add_argument("--episodes", type=int, default=20, help="expert episodes per task")
     q.add_argument("--vis-episodes", type=int, default=3, help="episodes measured for visibility")
@@ -488,7 +539,8 @@ def build_parser() -> argparse.ArgumentParser:
         "show",
         help="draw a task's point cloud (three views; robot, objects, rest in colour)",
         description="Draw the point cloud a policy sees at reset, coloured by robot, the "
-        "task's objects and the rest. Example: mp1bench show door-open --points 512",
+        "task's objects and the rest.",
+        epilog="Example: mp1bench show door-open --points 512",
     )
     p.add_argument("task", nargs="?", help="the task to draw")
     p.add_argument("--points", type=int, default=512, help="cloud size (default 512)")
@@ -497,19 +549,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="PNG to write (default TASK.png, or docs/tasks.png)")
     p.set_defaults(func=_cmd_show)
 
-    p = sub.add_parser("demos", help="generate expert demonstrations for a task")
-    p.add_argument("task")
+    p = sub.add_parser(
+        "demos",
+        help="generate expert demonstrations for a task",
+        epilog="Example: mp1bench demos door-open --n 10 --points 512",
+    )
+    p.add_argument("task", help="a task of an installed suite")
     p.add_argument("--n", type=int, default=10, help="episodes to keep")
-    p.add_argument("--points", type=int, default=512)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
+    p.add_argument("--seed", type=int, default=0, help="demo base seed (default 0)")
     p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
     p.set_defaults(func=_cmd_demos)
 
-    p = sub.add_parser("import-minari", help="import a local Minari (D4RL) Adroit dataset as demos")
-    p.add_argument("task")
+    p = sub.add_parser(
+        "import-minari",
+        help="import a local Minari (D4RL) Adroit dataset as demos",
+        epilog="Example: mp1bench import-minari door ~/datasets/door-expert-v2",
+    )
+    p.add_argument("task", help="an Adroit task (door, hammer, pen)")
     p.add_argument("dataset_dir", help="the dataset folder (holding data/main_data.hdf5)")
     p.add_argument("--n", type=int, default=None, help="episodes to import (default all)")
-    p.add_argument("--points", type=int, default=512)
+    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
     p.add_argument("--seed", type=int, default=0, help="demo seed the store is filed under")
     p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
     p.set_defaults(func=_cmd_import_minari)

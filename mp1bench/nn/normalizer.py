@@ -48,3 +48,25 @@ class MinMaxNormalizer(nn.Module):
     def unnormalize(self, key: str, x: torch.Tensor) -> torch.Tensor:
         """Return x (..., D) mapped back to the data's units."""
         return (x - getattr(self, f"{key}_offset")) / getattr(self, f"{key}_scale")
+
+    def __getitem__(self, key: str) -> KeyNormalizer:
+        """Return the normaliser of one key, DP3's LinearNormalizer form:
+        `normalizer["action"].normalize(x)` is `normalizer.normalize("action", x)`."""
+        if key not in self.keys:
+            raise KeyError(f"no key {key!r}; keys: {', '.join(self.keys)}")
+        return KeyNormalizer(self, key)
+
+
+class KeyNormalizer:
+    """One key of a MinMaxNormalizer (`normalizer[key]`), with normalize / unnormalize."""
+
+    def __init__(self, parent: MinMaxNormalizer, key: str) -> None:
+        self.parent, self.key = parent, key
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        """Return x (..., D) mapped to [-1, 1]."""
+        return self.parent.normalize(self.key, x)
+
+    def unnormalize(self, x: torch.Tensor) -> torch.Tensor:
+        """Return x (..., D) mapped back to the data's units."""
+        return self.parent.unnormalize(self.key, x)

@@ -55,7 +55,16 @@ class UnetPolicyConfig:
 
 
 class UnetPolicy(Policy):
-    """Encoder + ConditionalUnet1D + normaliser; subclasses give `loss` and `sample`."""
+    """Encoder + ConditionalUnet1D + normaliser; subclasses give `loss` and `sample`.
+
+    A subclass writes: `name`, `config_class` (a frozen dataclass deriving from
+    UnetPolicyConfig), the `nfe` property, `loss(action, cond) -> (loss, logs)` on normalised
+    actions (B, H, Da) and the encoder's condition, and `sample(cond, noise) -> actions` from
+    noise (B, H, Da) (normalised units); optionally `n_times` (how many times the U-Net takes,
+    MP1: 2), `version` and `train_defaults`. Reserved (the base class's own): `net`, `encoder`,
+    `normalizer`, `config`, `shapes`, `compute_loss`, `predict_action`, `act`,
+    `_predict_window`, `enable_fast_inference`, `disable_fast_inference`, `fast_inference`.
+    """
 
     n_times: ClassVar[int] = 1
     _fast: _FastPredict | None = None
@@ -121,7 +130,7 @@ class UnetPolicy(Policy):
                 return fast(obs, generator, noise)
             if noise is None:
                 noise = self.draw_noise(obs["agent_pos"].shape[0], generator)
-            return self._predict(obs["point_cloud"], obs["agent_pos"], noise)
+            return self._predict_window(obs["point_cloud"], obs["agent_pos"], noise)
 
     def act(self, obs: Batch, generators: Sequence[torch.Generator]) -> torch.Tensor:
         """Return actions for B episodes' windows, episode i's noise drawn from generators[i]:
@@ -145,7 +154,7 @@ class UnetPolicy(Policy):
         noise = torch.randn(shape, generator=generator, device=device, dtype=ref.dtype)
         return noise.to(ref.device)
 
-    def _predict(
+    def _predict_window(
         self, point_cloud: torch.Tensor, agent_pos: torch.Tensor, noise: torch.Tensor
     ) -> torch.Tensor:
         """The whole of predict_action after the noise draw: a pure function of tensors (what
@@ -167,8 +176,8 @@ class UnetPolicy(Policy):
 
         Always: a preallocated noise buffer refilled in place (same numbers as the plain path
         for the same generator). `cuda_graph=True` (CUDA only) captures the whole of
-        `_predict` (encoder, sampler loop, unnormalisation) into one CUDA graph with static
-        input and output tensors, replayed per call. `compile=True` wraps `_predict` in
+        `_predict_window` (encoder, sampler loop, unnormalisation) into one CUDA graph with static
+        input and output tensors, replayed per call. `compile=True` wraps `_predict_window` in
         `torch.compile` (compiled on the first call). Calls of another batch size or
         observation shape fall back to the plain path. Enable after the weights are final
         (loading a state dict in place is fine; moving the module to another device is not:
@@ -219,7 +228,11 @@ class _FastPredict:
         self.device = device
         dtype = policy._param_like().dtype
         self.noise = torch.empty(policy.noise_shape(batch), device=device, dtype=dtype)
-        self.fn = torch.compile(policy._predict, dynamic=False) if compile else policy._predict
+        self.fn = (
+            torch.compile(policy._predict_window, dynamic=False)
+            if compile
+            else policy._predict_window
+        )
         self.graph: torch.cuda.CUDAGraph | None = None
         self.obs_shapes: dict[str, tuple[int, ...]] | None = None
         if cuda_graph:

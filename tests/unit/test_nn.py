@@ -57,3 +57,15 @@ def test_normalizer_maps_to_unit_range_and_back():
     assert y[:, 2].abs().max() < 1e-5  # shifted by its minimum
     back = norm.unnormalize("a", y)
     np.testing.assert_allclose(back.numpy(), x, atol=1e-4)
+
+
+def test_normalizer_indexed_by_key_as_dp3_code_writes_it():
+    from mp1bench.nn.normalizer import MinMaxNormalizer
+
+    data = {"action": torch.randn(50, 4) * 3 + 1, "agent_pos": torch.randn(50, 9)}
+    norm = MinMaxNormalizer.fit(data)
+    x = data["action"][:5]
+    assert torch.equal(norm["action"].normalize(x), norm.normalize("action", x))
+    assert torch.allclose(norm["action"].unnormalize(norm["action"].normalize(x)), x, atol=1e-5)
+    with pytest.raises(KeyError, match="no key 'actoin'"):
+        norm["actoin"]

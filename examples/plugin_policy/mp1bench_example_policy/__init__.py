@@ -29,13 +29,13 @@ class BCPolicy(UnetPolicy):
     def nfe(self) -> int:
         return 1
 
-    def _predict(self, cond: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    def _regress(self, cond: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
         zeros = torch.zeros_like(like)
         return self.net(zeros, torch.zeros(like.shape[0], device=like.device), cond)
 
     def loss(self, action: torch.Tensor, cond: torch.Tensor) -> tuple[torch.Tensor, dict]:
-        loss = F.mse_loss(self._predict(cond, action), action)
+        loss = F.mse_loss(self._regress(cond, action), action)
         return loss, {"loss": loss.item()}
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        return self._predict(cond, noise)
+        return self._regress(cond, noise)

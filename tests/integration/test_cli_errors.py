@@ -186,3 +186,28 @@ def test_a_corrupt_record_fails_its_own_run_only(tmp_path, capsys):
     bad.variant_error("nfe=2").parent.mkdir(parents=True)
     bad.variant_error("nfe=2").write_text(json.dumps({"error": "UserError: unreadable weights"}))
     assert job_state(variant, tmp_path)["state"] == "failed"
+
+
+def test_a_full_disk_at_a_checkpoint_is_one_line_and_keeps_the_old_one(
+    tmp_path, data_root, capsys, monkeypatch
+):
+    import errno
+
+    calls = []
+    original = RunDir.save_checkpoint
+
+    def fill_up(self, state):
+        calls.append(state["epoch"])
+        if len(calls) == 2:  # the disk is full at the second checkpoint
+            raise OSError(errno.ENOSPC, "No space left on device", str(self.ckpt))
+        original(self, state)
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", fill_up)
+    args = ["train", "mp1", "button-press-topdown", "--profile", "smoke"]
+    code = main([*args, "--results", str(tmp_path), "--data", str(data_root)])
+    errors = [ln for ln in capsys.readouterr().err.splitlines() if "mp1bench:" in ln]
+    assert code == 2 and len(errors) == 1, errors  # (progress bars aside) one line
+    assert errors[0].startswith("mp1bench: error: No space left on device: ")
+    spec, *_ = resolve("mp1", "button-press-topdown", 0, "smoke")
+    ckpt = RunDir.of(spec.run_id, tmp_path).load_checkpoint()
+    assert ckpt is not None and ckpt["epoch"] == 0  # the first checkpoint survived

@@ -89,13 +89,14 @@ def _cmd_tasks_check(args: argparse.Namespace) -> int:
         t for s in registry.all_suites().values() for t in s.task_names()
     ]
     tasks = [registry.find_task(t)[1].name for t in tasks]  # unknown names fail here, at once
-    checks, ref_s = check_tasks(tasks, args.episodes, args.vis_episodes, progress=True)
-    table = format_checks(checks, ref_s)
+    reference = registry.find_task(args.reference)[1].name if args.reference else tasks[0]
+    checks, ref_s = check_tasks(tasks, args.episodes, args.vis_episodes, True, reference)
+    table = format_checks(checks, ref_s, reference)
     print(table, end="")
     if args.out:
         out = Path(args.out)
         write_atomic(out.with_suffix(".md"), table.encode())
-        write_json(out.with_suffix(".json"), to_json(checks, ref_s, args.episodes))
+        write_json(out.with_suffix(".json"), to_json(checks, ref_s, args.episodes, reference))
         print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}")
     return 0
 
@@ -385,7 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mp1bench",
         description="Train and compare point-cloud manipulation policies (MP1, DP3, Simple DP3, "
         "FlowPolicy) on Meta-World and Adroit, and turn the runs into the paper's tables.",
-        epilog="Example: mp1bench train mp1 door-open --profile cpu; mp1bench COMMAND --help",
+        epilog="Example: mp1bench train mp1 push --profile cpu; mp1bench COMMAND --help",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -404,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="print the train and policy settings a run would use",
         description="Print the resolved train and policy settings, versions and task settings "
         "of METHOD on TASK under PROFILE, after key=value overrides.",
-        epilog="Example: mp1bench config mp1 --profile released --task door-open",
+        epilog="Example: mp1bench config mp1 --profile released --task push",
     )
     p.add_argument("method", help="a registered policy (mp1bench list policies)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="settings to change")
@@ -416,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "train",
         help="train and evaluate one method on one task",
-        epilog="Example: mp1bench train mp1 door-open --profile cpu --seed 1 lr=3e-4",
+        epilog="Example: mp1bench train mp1 push --profile cpu --seed 1 lr=3e-4",
     )
     p.add_argument("method", help="a registered policy (mp1bench list policies)")
     p.add_argument("task", help="a task of an installed suite (mp1bench list tasks)")
@@ -521,18 +522,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="check the installed tasks: expert success, demo cost, object visibility",
         description="Check tasks: run each task's expert on the demo seeds and count the "
         "points of the policy's cloud on the task's objects (segmentation rendering).",
-        epilog="Example: mp1bench tasks check door-open push --episodes 5",
+        epilog="Example: mp1bench tasks check push reach --episodes 5",
     )
     tsub = p.add_subparsers(dest="tasks_command", required=True, parser_class=_Parser)
     q = tsub.add_parser(
         "check",
         help="expert success, demo seconds and object visibility",
-        epilog="Example: mp1bench tasks check door-open push --episodes 5 --out results/check",
+        epilog="Example: mp1bench tasks check push reach --episodes 5 --out results/check",
     )
     q.add_argument("tasks", nargs="*", help="tasks (default: every task of every suite)")
     q.add_argument("--episodes", type=int, default=20, help="expert episodes per task")
     q.add_argument("--vis-episodes", type=int, default=3, help="episodes measured for visibility")
     q.add_argument("--out", help="write OUT.md and OUT.json (e.g. results/tasks_check)")
+    q.add_argument(
+        "--reference", help="demo cost is a ratio to this task's, same run (default: the first)"
+    )
     q.set_defaults(func=_cmd_tasks_check)
 
     p = sub.add_parser(
@@ -540,7 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw a task's point cloud (three views; robot, objects, rest in colour)",
         description="Draw the point cloud a policy sees at reset, coloured by robot, the "
         "task's objects and the rest.",
-        epilog="Example: mp1bench show door-open --points 512",
+        epilog="Example: mp1bench show push --points 512",
     )
     p.add_argument("task", nargs="?", help="the task to draw")
     p.add_argument("--points", type=int, default=512, help="cloud size (default 512)")
@@ -552,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demos",
         help="generate expert demonstrations for a task",
-        epilog="Example: mp1bench demos door-open --n 10 --points 512",
+        epilog="Example: mp1bench demos push --n 10 --points 512",
     )
     p.add_argument("task", help="a task of an installed suite")
     p.add_argument("--n", type=int, default=10, help="episodes to keep")

@@ -79,4 +79,15 @@ class Policy(nn.Module, ABC):
     @property
     @abstractmethod
     def nfe(self) -> int:
-        """Return the network evaluations one `predict_action` call makes."""
+        """Return the network evaluations one `predict_action` call makes (calls of
+        `network`; the contract test counts them with a forward hook)."""
+
+    @property
+    def network(self) -> nn.Module:
+        """Return the module whose calls `nfe` counts (default: the attribute `net`)."""
+        net = getattr(self, "net", None)
+        if not isinstance(net, nn.Module):
+            raise NotImplementedError(
+                f"{type(self).__name__} has no `net` module: define `network`"
+            )
+        return net

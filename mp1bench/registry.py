@@ -113,7 +113,7 @@ def find_task(task: str) -> tuple[Any, Any]:
             known.extend(names)
         for suite in suites:  # a task name always wins over another suite's alias
             aliases = getattr(suite, "aliases", None) or {}
-            if task in aliases:  # a short name, e.g. `door` for adroit-door
+            if task in aliases:  # a short name the suite maps to one of its tasks
                 return suite, suite.task_info(aliases[task])
         if attempt == 0:
             refresh()  # a task plugin may have been installed since

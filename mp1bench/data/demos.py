@@ -164,7 +164,7 @@ def generate_demos(
     if n < 1 or points < 1:
         raise UserError(f"need n >= 1 and points >= 1, got n={n}, points={points}")
     suite, info = find_task(task)
-    task = info.name  # canonical: an alias (`door`) stores under its task's name (adroit-door)
+    task = info.name  # canonical: an alias stores under its task's name
     path = demo_path(suite.name, task, n, points, seed, root)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

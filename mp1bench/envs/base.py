@@ -22,7 +22,7 @@ class TaskInfo:
 
     name: str
     suite: str
-    difficulty: str  # easy | medium | hard | very_hard | adroit | outside_table1
+    difficulty: str  # the suite's difficulty group (Table-1 groups: see report/paper_data)
     in_table1: bool
     episode_length: int
     camera: str

@@ -29,7 +29,6 @@ from mp1bench.data.demos import demo_seed, record_episode
 MIN_OBJECT_POINTS = 4
 SIZES = (128, 512)
 FRAMES = ("reset", "mid")
-REFERENCE_TASK = "door-open"  # demo cost is reported as a ratio to this task's, same run
 
 
 @dataclass
@@ -132,22 +131,27 @@ def check_task(task: str, episodes: int, vis_episodes: int = 3, progress: bool =
 
 
 def check_tasks(
-    tasks: Sequence[str], episodes: int, vis_episodes: int = 3, progress: bool = True
+    tasks: Sequence[str],
+    episodes: int,
+    vis_episodes: int = 3,
+    progress: bool = True,
+    reference: str | None = None,
 ) -> tuple[list[TaskCheck], float]:
-    """Return (checks of `tasks`, the reference task's demo seconds per episode, measured in
-    this run: it is checked too if not asked for)."""
+    """Return (checks of `tasks`, the demo seconds per episode of `reference` (default: the
+    first task), measured in this run: it is checked too if not among `tasks`)."""
     checks = [check_task(t, episodes, vis_episodes, progress) for t in tasks]
-    ref = next((c for c in checks if c.task == REFERENCE_TASK), None)
+    reference = reference or checks[0].task
+    ref = next((c for c in checks if c.task == reference), None)
     if ref is None:
-        ref = check_task(REFERENCE_TASK, min(episodes, 5), 0, progress)
+        ref = check_task(reference, min(episodes, 5), 0, progress)
     return checks, ref.demo_s
 
 
-def to_json(checks: list[TaskCheck], ref_s: float, episodes: int) -> dict[str, Any]:
+def to_json(checks: list[TaskCheck], ref_s: float, episodes: int, reference: str) -> dict[str, Any]:
     """Return the checks as JSON-able data (the table's numbers, per task)."""
     return {
         "episodes": episodes,
-        "reference_task": REFERENCE_TASK,
+        "reference_task": reference,
         "reference_demo_s": ref_s,
         "min_object_points": MIN_OBJECT_POINTS,
         "tasks": [
@@ -168,10 +172,10 @@ def to_json(checks: list[TaskCheck], ref_s: float, episodes: int) -> dict[str, A
     }
 
 
-def format_checks(checks: list[TaskCheck], ref_s: float) -> str:
+def format_checks(checks: list[TaskCheck], ref_s: float, reference: str) -> str:
     """Return the Markdown table of `checks` (demo cost as a ratio to the reference task)."""
     head = (
-        "| suite | task | Table 1 | expert success | demo s / ep (x door-open) | objects | "
+        f"| suite | task | Table 1 | expert success | demo s / ep (x {reference}) | objects | "
         "min points 128 reset / mid | min points 512 reset / mid | "
         "object share 128 reset / mid | flag |"
     )

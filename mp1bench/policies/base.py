@@ -61,7 +61,8 @@ class UnetPolicy(Policy):
     UnetPolicyConfig), the `nfe` property, `loss(action, cond) -> (loss, logs)` on normalised
     actions (B, H, Da) and the encoder's condition, and `sample(cond, noise) -> actions` from
     noise (B, H, Da) (normalised units); optionally `n_times` (how many times the U-Net takes,
-    MP1: 2), `version` and `train_defaults`. Reserved (the base class's own): `net`, `encoder`,
+    MP1: 2), `version` and `train_defaults`. Reserved (the base class's own): `net`, `unet`,
+    `network`, `encoder`,
     `normalizer`, `config`, `shapes`, `compute_loss`, `predict_action`, `act`,
     `_predict_window`, `enable_fast_inference`, `disable_fast_inference`, `fast_inference`.
     """
@@ -95,6 +96,11 @@ class UnetPolicy(Policy):
             mid_blocks=config.mid_blocks,
             time_combine=config.time_combine,
         )
+
+    @property
+    def network(self) -> torch.nn.Module:
+        """Return the U-Net: `nfe` counts its calls."""
+        return self.unet
 
     def net(self, sample: torch.Tensor, times: torch.Tensor, cond: torch.Tensor, **kw):
         """Run the U-Net with times (B,) or (B, k) in [0, 1] scaled by `time_scale`."""

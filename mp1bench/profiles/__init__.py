@@ -164,7 +164,7 @@ def resolve(
     suite, info = find_task(task)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise UserError(f"seed must be an integer >= 0, got {seed!r}")
-    task = info.name  # an alias (e.g. `door` for adroit-door) names the canonical task
+    task = info.name  # an alias (a suite's short name) names the canonical task
     pcfg, train, prof = _profile_configs(method, suite.name, profile)
     train_items, policy_items = split_overrides(list(overrides or []), cls)
     train = apply_overrides(train, train_items, what="train")

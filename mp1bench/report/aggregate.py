@@ -8,21 +8,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mp1bench.report import protocols, stats
+from mp1bench.report import paper, protocols, stats
 
-GROUP_COLUMNS = {"easy": "easy", "medium": "medium", "hard": "hard", "very_hard": "very_hard"}
 KEYS = ["group", "variant", "method", "task"]
-# Tasks per Table 1 column in the paper (the "[k/n tasks]" marks count against these).
-TABLE1_COUNTS = {
-    "adroit-hammer": 1,
-    "adroit-door": 1,
-    "adroit-pen": 1,
-    "easy": 21,
-    "medium": 4,
-    "hard": 4,
-    "very_hard": 5,
-    "average": 37,
-}
+TABLE1_COUNTS = paper.TABLE1_COUNTS  # tasks per Table 1 column in the paper (layout.toml)
 
 
 def main_rows(df: pd.DataFrame) -> pd.DataFrame:
@@ -78,10 +67,10 @@ def columns_of(tasks: pd.DataFrame) -> dict[str, pd.DataFrame]:
     """Return Table 1's column key -> the per-task rows it averages (37 tasks for "average")."""
     t1 = tasks[tasks["in_table1"]]
     cols: dict[str, pd.DataFrame] = {}
-    for name in ("hammer", "door", "pen"):
-        cols[f"adroit-{name}"] = t1[t1["task"] == f"adroit-{name}"]
-    for key, diff in GROUP_COLUMNS.items():
-        cols[key] = t1[t1["difficulty"] == diff]
+    for task in paper.TASK_COLUMNS:
+        cols[task] = t1[t1["task"] == task]
+    for group in paper.GROUP_COLUMNS:
+        cols[group] = t1[t1["difficulty"] == group]
     cols["average"] = t1
     return cols
 

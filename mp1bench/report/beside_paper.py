@@ -16,8 +16,7 @@ from scipy import stats as sps
 from mp1bench.report import aggregate as agg
 from mp1bench.report import paper, stats
 
-DIFFICULTY_RANK = {"easy": 0, "medium": 1, "hard": 2, "very_hard": 3}
-GROUP_COLUMNS = ("easy", "medium", "hard", "very_hard")
+DIFFICULTY_RANK = {g: i for i, g in enumerate(paper.GROUP_COLUMNS)}  # easiest first
 
 
 def _label(method: str) -> str:
@@ -96,29 +95,31 @@ def nfe_table(tasks: pd.DataFrame) -> pd.DataFrame:
 
 def ours_vs_paper(main: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
     """Return (points, correlations): one point per method and column where the paper gives
-    a number (the three Adroit tasks and the four Meta-World difficulty groups), ours the
+    a number (its one-task columns and its difficulty groups, layout.toml), ours the
     mean over our done tasks of that column; and the Spearman rank correlations of (a) ours
     against the paper's over those points and (b) our per-task success (mean over methods)
-    against the paper's difficulty group of each Meta-World task (easy 0 .. very hard 3; a
+    against the paper's difficulty group of each task in a group (easiest 0, ...; a
     negative rho means harder groups are harder here too)."""
     done = main[main.n_done > 0]
     pts = []
     for method, t in done.groupby("method", sort=False):
-        for col in ("adroit-hammer", "adroit-door", "adroit-pen", *GROUP_COLUMNS):
+        for col in (*paper.TASK_COLUMNS, *paper.GROUP_COLUMNS):
             ref = paper.paper_value("table1", method, col)
-            cell = t[t.task == col] if col.startswith("adroit") else t[t.difficulty == col]
+            is_task = col in paper.TASK_COLUMNS
+            cell = t[t.task == col] if is_task else t[t.difficulty == col]
             if ref is None or cell.empty:
                 continue
             pts.append(
                 {
                     "method": _label(method),
                     "column": col,
+                    "kind": "task" if is_task else "group",
                     "ours": float(cell["mean"].mean()),
                     "paper": ref[0],
                     "tasks": len(cell),
                 }
             )
-    points = pd.DataFrame(pts, columns=["method", "column", "ours", "paper", "tasks"])
+    points = pd.DataFrame(pts, columns=["method", "column", "kind", "ours", "paper", "tasks"])
     corr: dict[str, float] = {}
     if len(points) >= 3:
         corr["ours_vs_paper_rho"] = float(sps.spearmanr(points.ours, points.paper).statistic)

@@ -15,7 +15,16 @@ from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 
 log = logging.getLogger(__name__)
-HARNESS = ("dp3", "simple_dp3", "flowpolicy", "mp1")
+
+
+def _harness() -> list[str]:
+    """Return the paper's methods that are registered policies here (in the paper's order)."""
+    from mp1bench import registry
+
+    names = set(registry.POLICIES.names())
+    return [m for m in paper.METHOD_LABELS if m in names]
+
+
 FLOW_NOTE = (
     "share_r_equals_t is the share of each batch trained with r = t (the released "
     "code's flow_ratio). The paper's text calls its ratio the share with r ≠ t and labels "
@@ -37,17 +46,18 @@ def _dedup(tasks: pd.DataFrame) -> pd.DataFrame:
 def _table1(main: pd.DataFrame, value: str, spread: str, table: str) -> pd.DataFrame:
     """Return Table 1's layout (success or inference ms) with the paper's value in every cell."""
     ours = agg.by_method(_dedup(main), value, spread) if len(main) else {}
-    methods = list(paper.METHOD_LABELS) if table == "table1" else list(HARNESS)
+    harness = _harness()
+    methods = list(paper.METHOD_LABELS) if table == "table1" else harness
     methods += [m for m in ours if m not in methods]
     rows = []
     for m in methods:
         row: dict[str, Any] = {"Method": _label(m)}
         nfe = main[(main.method == m) & main.nfe.notna()].nfe if len(main) else pd.Series([])
-        pn = paper.paper_text(table, m, "nfe") or ("variable" if m == "adaflow" else None)
+        pn = paper.paper_text(table, m, "nfe") or paper.NFE_TEXT.get(m)
         row["NFE"] = (f"{int(nfe.iloc[0])}" if len(nfe) else "—") + (f" (paper {pn})" if pn else "")
         for col in agg.TABLE1_COUNTS:
             p = paper.paper_text(table, m, col)
-            if m not in HARNESS and m not in ours:
+            if m not in harness and m not in ours:
                 row[paper.COLUMN_LABELS[col]] = f"not in harness (paper {p})"
             else:
                 row[paper.COLUMN_LABELS[col]] = tb.cell(ours.get(m, {}).get(col), p)

@@ -45,8 +45,10 @@ COLUMNS = [
 
 
 def _task_meta(task: str) -> dict[str, Any]:
-    """Return suite, difficulty and in_table1 of a task (Adroit by name when not installed)."""
+    """Return suite, difficulty and in_table1 of a task (a Table-1 task of a suite that is not
+    installed: from the paper's layout)."""
     from mp1bench import registry
+    from mp1bench.report.paper import ABSENT_SUITES
 
     for suite in registry.all_suites().values():
         if task in suite.task_names():
@@ -56,8 +58,9 @@ def _task_meta(task: str) -> dict[str, Any]:
                 "difficulty": info.difficulty,
                 "in_table1": bool(info.in_table1),
             }
-    if task.startswith("adroit-"):
-        return {"suite": "adroit", "difficulty": "adroit", "in_table1": True}
+    for suite, entry in ABSENT_SUITES.items():
+        if task in entry["tasks"]:
+            return {"suite": suite, "difficulty": entry["difficulty"], "in_table1": True}
     return {"suite": "unknown", "difficulty": "unknown", "in_table1": False}
 
 

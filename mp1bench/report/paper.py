@@ -1,8 +1,10 @@
-"""The paper's published numbers (results/paper.csv, transcribed from its LaTeX tables)."""
+"""The paper's published numbers and Table-1 layout, packaged data (paper_data/paper.csv,
+transcribed from its LaTeX tables, and paper_data/layout.toml)."""
 
 from __future__ import annotations
 
 import math
+import tomllib
 from functools import lru_cache
 from pathlib import Path
 
@@ -10,45 +12,24 @@ import pandas as pd
 
 from mp1bench.errors import UserError
 
-PAPER_CSV = Path(__file__).resolve().parents[2] / "results" / "paper.csv"
-TABLE1_COLUMNS = (
-    "adroit-hammer",
-    "adroit-door",
-    "adroit-pen",
-    "easy",
-    "medium",
-    "hard",
-    "very_hard",
-    "average",
-)
-COLUMN_LABELS = {
-    "adroit-hammer": "Adroit Hammer",
-    "adroit-door": "Adroit Door",
-    "adroit-pen": "Adroit Pen",
-    "easy": "MW Easy (21)",
-    "medium": "MW Medium (4)",
-    "hard": "MW Hard (4)",
-    "very_hard": "MW Very Hard (5)",
-    "average": "Average (37)",
-}
-METHOD_LABELS = {
-    "dp": "DP",
-    "adaflow": "AdaFlow",
-    "cp": "CP",
-    "dp3": "DP3",
-    "simple_dp3": "Simple DP3",
-    "flowpolicy": "FlowPolicy",
-    "mp1": "MP1",
-}
-# The dispersive ablation's rows, by the harness variant name.
-DISPERSIVE_ROWS = {"on": "MP1", "off": "-Loss_dis"}
+DATA = Path(__file__).resolve().parent / "paper_data"
+PAPER_CSV = DATA / "paper.csv"
+LAYOUT = tomllib.loads((DATA / "layout.toml").read_text())
+TABLE1 = LAYOUT["table1"]
+TASK_COLUMNS: tuple[str, ...] = tuple(TABLE1["task_columns"])  # one task each
+GROUP_COLUMNS: tuple[str, ...] = tuple(TABLE1["group_columns"])  # a catalogue difficulty each
+TABLE1_COUNTS: dict[str, int] = dict(TABLE1["counts"])
+ABSENT_SUITES: dict[str, dict] = dict(TABLE1.get("absent_suites", {}))
+COLUMN_LABELS: dict[str, str] = dict(LAYOUT["labels"]["columns"])
+METHOD_LABELS: dict[str, str] = dict(LAYOUT["labels"]["methods"])
+NFE_TEXT: dict[str, str] = dict(LAYOUT.get("nfe_text", {}))
 # The flow-ratio ablation's row labels as printed, by the paper's ratio.
 FLOW_RATIO_ROWS = {0.0: "0 (r = t)", 0.25: "0.25", 0.5: "0.50", 0.75: "0.75", 1.0: "1.0"}
 
 
 @lru_cache(maxsize=4)
 def load_paper(path: str | None = None) -> pd.DataFrame:
-    """Return results/paper.csv (table, method, column, mean, std, unit, note); raise UserError
+    """Return paper_data/paper.csv (table, method, column, mean, std, unit, note); raise UserError
     if it is missing."""
     p = Path(path) if path else PAPER_CSV
     if not p.exists():

@@ -110,11 +110,11 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
     """Draw our success (%) against the paper's, one point per method and column (columns
     method, column, ours, paper), with the diagonal y = x."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
-    markers = {"adroit-hammer": "^", "adroit-door": "v", "adroit-pen": "<"}
     for method, g in points.groupby("method", sort=False):
         colour = ax.scatter([], [], label=method).get_facecolor()[0]
-        for _, p in g.iterrows():
-            ax.scatter(p["paper"], p["ours"], color=colour, marker=markers.get(p["column"], "o"))
+        for _, p in g.iterrows():  # triangles: one-task columns; circles: difficulty groups
+            marker = "^" if p.get("kind") == "task" else "o"
+            ax.scatter(p["paper"], p["ours"], color=colour, marker=marker)
             ax.annotate(p["column"], (p["paper"], p["ours"]), xytext=(3, 3), fontsize=6,
                         textcoords="offset points")  # fmt: skip
     ax.plot([0, 100], [0, 100], color="grey", linewidth=0.8, linestyle="--")

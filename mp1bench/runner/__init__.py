@@ -99,11 +99,24 @@ def _task_list(items: list[str]) -> list[str]:
                     info = suite.task_info(task)
                     if wanted == "table1" and info.in_table1 or wanted == suite.name:
                         out.append(task)
-            if wanted == "table1" and "adroit" not in registry.TASK_SUITES.names():
-                out.extend(f"!adroit:adroit-{t}" for t in ("hammer", "door", "pen"))
+            if wanted == "table1":  # the paper's tasks of a suite not installed: missing cells
+                out.extend(_absent_table1_tasks(registry.TASK_SUITES.names()))
         else:
             out.append(item)
     return out
+
+
+def _absent_table1_tasks(installed: list[str]) -> list[str]:
+    """Return "!<suite>:<task>" for the Table-1 tasks of every suite that is not installed
+    (from the paper's layout, packaged data)."""
+    from mp1bench.report.paper import ABSENT_SUITES
+
+    return [
+        f"!{suite}:{task}"
+        for suite, entry in ABSENT_SUITES.items()
+        if suite not in installed
+        for task in entry["tasks"]
+    ]
 
 
 def expand(

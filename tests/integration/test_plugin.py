@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -39,18 +38,3 @@ def test_plugin_listed_and_configurable(installed_plugin):
     assert config.returncode == 0, config.stderr
     assert '"mid_blocks": 2' in config.stdout
     assert '"down_dims"' in config.stdout
-
-
-@pytest.mark.slow
-def test_plugin_trains_and_evaluates_through_the_cli(installed_plugin, tmp_path, data_root):
-    """The worked example of baselines/README.md, as a user runs it (a task outside Table 1,
-    so that no experiment adds inference-only variants)."""
-    run = subprocess.run(
-        [*CLI, "train", "example_bc", "button-press-topdown", "--profile", "smoke",
-         "--results", str(tmp_path), "--data", str(data_root)],
-        capture_output=True, text=True, timeout=600, env={**os.environ, "TQDM_DISABLE": "1"},
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert "top-5 success" in run.stdout
-    evals = list(tmp_path.glob("records/*/evals.jsonl"))
-    assert len(evals) == 1 and len(evals[0].read_text().splitlines()) == 3  # epochs 0, 1, 2

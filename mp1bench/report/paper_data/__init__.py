@@ -1,0 +1,1 @@
+"""Packaged data: the paper's numbers (paper.csv) and its Table-1 layout (layout.toml)."""

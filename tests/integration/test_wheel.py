@@ -26,8 +26,8 @@ def _run(cmd: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedP
 def wheel_env(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
     src = tmp / "src"  # a copy of the tree: building never writes into the checkout
-    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "results", "data",
-                                                              "build", "*.egg-info", "__pycache__"))  # fmt: skip
+    skip = (".venv", ".git", "results", "data", "build", "*.egg-info", "__pycache__")
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(*skip))
     built = _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
                   "-w", str(tmp / "dist"), str(src)], tmp)  # fmt: skip
     assert built.returncode == 0, built.stderr[-2000:]
@@ -50,8 +50,8 @@ def test_installed_wheel_runs_list_config_and_report(wheel_env):
     py, tmp = wheel_env
     work = tmp / "work"  # not the checkout: nothing can be imported from the source tree
     work.mkdir()
-    where = _run([str(py), "-c", "import mp1bench, tasks; print(mp1bench.__file__, tasks.__file__)"],
-                 work)  # fmt: skip
+    code = "import mp1bench, tasks; print(mp1bench.__file__, tasks.__file__)"
+    where = _run([str(py), "-c", code], work)
     assert where.returncode == 0 and str(tmp / "venv") in where.stdout, where
     listing = _run([str(py), "-m", "mp1bench", "list", "policies"], work)
     assert listing.returncode == 0 and "mp1" in listing.stdout, listing.stderr

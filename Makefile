@@ -6,8 +6,10 @@ STAMP := $(VENV)/.installed
 PROFILE ?= cpu
 EXECUTOR ?= local
 JOBS ?= 1
+SEEDS ?=
+SEED_ARGS := $(if $(SEEDS),--seeds $(SEEDS))
 
-.PHONY: venv test lint demo bench bench-run-cost clean table1 ablations curves
+.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -21,6 +23,9 @@ venv: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/pytest -q
 
+test-fast: $(STAMP)
+	$(VENV)/bin/pytest -q tests/unit
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
@@ -31,8 +36,8 @@ demo: $(STAMP)
 	$(VENV)/bin/mp1bench report mini
 
 table1 ablations curves: $(STAMP)
-	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS)
-	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) --out results/$@_$(PROFILE)
+	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SEED_ARGS)
+	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

@@ -46,11 +46,6 @@ class Profile:
         return not self.deviations
 
 
-def profile_names() -> list[str]:
-    """Return the built-in profile names."""
-    return sorted(p.stem for p in HERE.glob("*.toml"))
-
-
 def load_profile(name: str) -> Profile:
     """Return the built-in profile `name`, or the profile in the TOML file at path `name`.
 

@@ -35,7 +35,6 @@ class Expansion:
     profile: str
     jobs: list[Job] = field(default_factory=list)
     missing_tasks: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
 
 
 def experiment_names() -> list[str]:
@@ -136,7 +135,7 @@ def expand(
 
     exp = load_experiment(name)
     prof = profile or exp.get("profile", "smoke")
-    out = Expansion(name=exp["name"], profile=prof, notes=list(exp.get("notes", [])))
+    out = Expansion(name=exp["name"], profile=prof)
     registry.refresh()  # an experiment may name a suite installed since the last lookup
     known_tasks = {t for s in registry.all_suites().values() for t in s.task_names()}
     for group in exp.get("grid", []):

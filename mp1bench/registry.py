@@ -4,12 +4,15 @@ entry-point groups; built-in plugins register exactly as a third-party package w
 from __future__ import annotations
 
 import functools
+import logging
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
 from mp1bench.config import did_you_mean
 from mp1bench.errors import UserError
+
+log = logging.getLogger(__name__)
 
 POLICY_GROUP = "mp1bench.policies"
 TASK_GROUP = "mp1bench.tasks"
@@ -92,8 +95,16 @@ def get_suite(name: str) -> Any:
 
 
 def all_suites() -> dict[str, Any]:
-    """Return every installed task suite by name (each imported)."""
-    return {name: TASK_SUITES.load(name) for name in TASK_SUITES.names()}
+    """Return every installed task suite that imports, by name. A suite whose package fails to
+    import (a broken or half-uninstalled plugin) is left out with a warning, so that it never
+    blocks the tasks of the others; `get_suite(name)` still raises for it."""
+    out = {}
+    for name in TASK_SUITES.names():
+        try:
+            out[name] = TASK_SUITES.load(name)
+        except UserError as exc:
+            log.warning("%s; its tasks are unavailable", exc)
+    return out
 
 
 def find_task(task: str) -> tuple[Any, Any]:

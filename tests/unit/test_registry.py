@@ -21,3 +21,19 @@ def test_unknown_name_lists_known_and_suggests():
 def test_list_policies(capsys):
     assert main(["list", "policies"]) == 0
     assert "mp1" in capsys.readouterr().out
+
+
+def test_a_broken_suite_plugin_never_blocks_the_others(monkeypatch, caplog):
+    from importlib import metadata
+
+    from mp1bench import registry
+
+    broken = metadata.EntryPoint("broken", "no_such_module_xyz:SUITE", registry.TASK_GROUP)
+    real = registry._entry_points(registry.TASK_GROUP)
+    monkeypatch.setattr(
+        registry, "_entry_points", lambda g: (*real, broken) if g == registry.TASK_GROUP else ()
+    )
+    suites = registry.all_suites()
+    assert "broken" not in suites and "metaworld" in suites
+    assert "no_such_module_xyz" in caplog.text
+    assert registry.find_task("reach")[1].name == "reach"

@@ -1,8 +1,10 @@
 """Print the README's compact task table from `mp1bench tasks check` JSON outputs: the
-Table-1 tasks with expert success and the fewest points on an object at 128 points (reset /
-mid), before and after the crop mend.
+Table-1 tasks with expert success and the fewest points on an object in a 128-point cloud
+(reset / mid), before the crop mends, after the first (table top and rims) and, where made,
+after the second (upper arm above z = 0.45).
 
-    python scripts/tasks_table.py results/tasks_check.json results/tasks_check_before.json
+    python scripts/tasks_table.py results/tasks_check_before.json results/tasks_check.json \
+        results/tasks_check_zcap.json
 """
 
 from __future__ import annotations
@@ -12,21 +14,33 @@ import sys
 from pathlib import Path
 
 
-def main(after_path: str, before_path: str) -> None:
-    after = {t["task"]: t for t in json.loads(Path(after_path).read_text())["tasks"]}
-    before = {t["task"]: t for t in json.loads(Path(before_path).read_text())["tasks"]}
-    print("| task | expert success | object points of 128, reset / mid: before -> after | flag |")
-    print("|---|---|---|---|")
+def _rows(path: str) -> dict[str, dict]:
+    return {t["task"]: t for t in json.loads(Path(path).read_text())["tasks"]}
+
+
+def _points(t: dict | None) -> str:
+    if not t:
+        return ""
+    mp = t["min_points"]
+    return f"{mp.get('reset_128', '-')} / {mp.get('mid_128', '-')}"
+
+
+def main(before_path: str, after_path: str, second_path: str | None = None) -> None:
+    before, after = _rows(before_path), _rows(after_path)
+    second = _rows(second_path) if second_path else {}
+    print("| task | expert success | object points of 128, reset / mid: before | after mend 1 "
+          "| after mend 2 | flag now |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
     for name, t in after.items():
         if not t["in_table1"]:
             continue
-        mp = t["min_points"]
-        now = f"{mp.get('reset_128', '-')} / {mp.get('mid_128', '-')}"
-        b = before.get(name, {}).get("min_points", {})
-        was = f"{b.get('reset_128', '-')} / {b.get('mid_128', '-')} -> " if b else ""
-        flag = "; ".join(t["flags"]) or "ok"
-        print(f"| {name} | {t['successes']}/{t['episodes']} | {was}{now} | {flag} |")
+        now = second.get(name, t)
+        flag = "; ".join(now["flags"]) or "ok"
+        print(
+            f"| {name} | {now['successes']}/{now['episodes']} | {_points(before.get(name))} | "
+            f"{_points(t)} | {_points(second.get(name))} | {flag} |"
+        )
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    main(*sys.argv[1:4])

@@ -15,9 +15,9 @@ COMMITTED = ROOT / "results" / "table1_cpu"
 @pytest.mark.skipif(not COMMITTED.exists(), reason="no committed table1_cpu report")
 def test_committed_tables_are_rebuilt_from_the_committed_records(tmp_path):
     results = tmp_path / "results"
-    for part in ("records", "latency"):
-        if (ROOT / "results" / part).exists():
-            shutil.copytree(ROOT / "results" / part, results / part)
+    shutil.copytree(ROOT / "results" / "latency", results / "latency")
+    for summary in (ROOT / "results" / "records").glob("*/summary.json"):  # finished runs: the
+        shutil.copytree(summary.parent, results / "records" / summary.parent.name)  # committed
     out = tmp_path / "report"
     build_report("table1", results, out, profile="cpu", seeds=[0])
     committed = sorted((COMMITTED / "tables").glob("*.[mc][ds]*"))

@@ -552,7 +552,9 @@ class Trainer:
     def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
         from mp1bench.profiles import load_profile
 
+        started = time.perf_counter()
         variants = self._evaluate_variants(model)
+        variants_s = time.perf_counter() - started
         records = self.run.read_evals()
         rates = [r["success_rate"] for r in records]
         top = sorted(rates, reverse=True)[:5]
@@ -575,6 +577,7 @@ class Trainer:
             "infer_ms_median": float(np.median([r["infer_ms_median"] for r in records])),
             "nfe": model.nfe,
             "variants": variants,
+            "variants_s": variants_s,  # not in wall_s: the inference-only variants' evaluations
             "demo_digest": self.demo_digest,
             "n_params": sum(p.numel() for p in model.parameters()),
             "wall_s": wall,

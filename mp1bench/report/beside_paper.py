@@ -19,8 +19,12 @@ from mp1bench.report import paper, stats
 DIFFICULTY_RANK = {g: i for i, g in enumerate(paper.GROUP_COLUMNS)}  # easiest first
 
 
-def _label(method: str) -> str:
+def label(method: str) -> str:
+    """Return the paper's name of a method (its registry name when the paper has none)."""
     return paper.METHOD_LABELS.get(method, method)
+
+
+_label = label
 
 
 def _interval(mat: np.ndarray, fn: Any, seed: int) -> tuple[float, float, float, str]:

@@ -35,8 +35,7 @@ FLOW_NOTE = (
 )
 
 
-def _label(method: str) -> str:
-    return paper.METHOD_LABELS.get(method, method)
+_label = bp.label  # the paper's name of a method (one definition, beside_paper.py)
 
 
 def _dedup(tasks: pd.DataFrame) -> pd.DataFrame:

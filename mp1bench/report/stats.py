@@ -43,6 +43,13 @@ def _resample(rows: list[np.ndarray], reps: int, rng: np.random.Generator) -> li
     return [r[rng.integers(0, r.size, size=(reps, r.size))] for r in rows]
 
 
+def _percentile(point: float, boot: np.ndarray, confidence: float) -> tuple[float, float, float]:
+    """Return (point, low, high): the percentile interval of the bootstrap draws `boot`."""
+    a = (1.0 - confidence) / 2.0
+    lo, hi = np.quantile(boot, [a, 1.0 - a])
+    return point, float(lo), float(hi)
+
+
 def stratified_bootstrap_ci(
     scores: Scores,
     statistic: Callable[..., np.ndarray] = iqm,
@@ -57,9 +64,7 @@ def stratified_bootstrap_ci(
     point = float(statistic(np.concatenate(rows)[None, :], axis=1)[0])
     pooled = np.concatenate(_resample(rows, reps, np.random.default_rng(seed)), axis=1)
     boot = np.asarray(statistic(pooled, axis=1), dtype=float)
-    a = (1.0 - confidence) / 2.0
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return point, float(lo), float(hi)
+    return _percentile(point, boot, confidence)
 
 
 def task_bootstrap_ci(
@@ -81,9 +86,7 @@ def task_bootstrap_ci(
     for i in range(reps):
         pick = rng.integers(0, len(rows), size=len(rows))
         boot[i] = float(statistic(np.concatenate([rows[j] for j in pick])[None, :], axis=1)[0])
-    a = (1.0 - confidence) / 2.0
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return point, float(lo), float(hi)
+    return _percentile(point, boot, confidence)
 
 
 def task_bootstrap_poi(
@@ -97,9 +100,7 @@ def task_bootstrap_poi(
     per_task = np.array([_poi_task(a, b) for a, b in zip(xr, yr)])
     rng = np.random.default_rng(seed)
     boot = per_task[rng.integers(0, len(per_task), size=(reps, len(per_task)))].mean(axis=1)
-    a = (1.0 - confidence) / 2.0
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return float(per_task.mean()), float(lo), float(hi)
+    return _percentile(float(per_task.mean()), boot, confidence)
 
 
 def _poi_task(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -122,9 +123,7 @@ def probability_of_improvement(
     rng = np.random.default_rng(seed)
     bx, by = _resample(xr, reps, rng), _resample(yr, reps, rng)
     boot = np.mean([_poi_task(a, b) for a, b in zip(bx, by)], axis=0)
-    a = (1.0 - confidence) / 2.0
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return point, float(lo), float(hi)
+    return _percentile(point, boot, confidence)
 
 
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -28,7 +28,9 @@ def eval_modes(trainer, policy, episodes: int) -> dict[str, tuple[float, list]]:
     """Return {mode: (seconds, per-episode success)} of this version's evaluation modes."""
     import mp1bench.evaluate as ev
 
-    seeds = trainer._seeds(range(episodes))
+    evaluator = getattr(trainer, "evaluator", trainer)  # later versions: a RunEvaluator
+    seeds = (evaluator.seeds if hasattr(evaluator, "seeds") else trainer._seeds)(range(episodes))
+    make_env = getattr(evaluator, "make_env", None) or trainer._make_env
     out = {}
     if not hasattr(ev, "episode_generator"):  # the starting commit: its own evaluation
         env = trainer.suite.make_env(trainer.spec.task, seeds[0], trainer.cfg.num_points)
@@ -37,8 +39,8 @@ def eval_modes(trainer, policy, episodes: int) -> dict[str, tuple[float, list]]:
         out["old"] = (time.perf_counter() - start, rec["success"])
         env.close()
         return out
-    cfg, rule = trainer.cfg, trainer.info.success_rule
-    env = trainer._make_env(seeds[0])
+    cfg, rule = trainer.cfg, evaluator.info.success_rule
+    env = make_env(seeds[0])
     modes = {"sequential": (False, False), "early_stop": (True, True)}
     for name, (stop, skip) in modes.items():
         env.can_skip_observe = skip
@@ -46,7 +48,7 @@ def eval_modes(trainer, policy, episodes: int) -> dict[str, tuple[float, list]]:
         res = ev.rollout(env, policy.act, seeds, cfg.n_obs_steps, rule, early_stop=stop)
         out[name] = (time.perf_counter() - start, res.success)
     env.close()
-    envs = [trainer._make_env(s) for s in seeds]
+    envs = [make_env(s) for s in seeds]
     start = time.perf_counter()
     res = ev.rollout(envs, policy.act, seeds, cfg.n_obs_steps, rule)
     out[f"batched_{len(envs)}"] = (time.perf_counter() - start, res.success)
@@ -82,7 +84,14 @@ def train_epochs(trainer, epochs: int) -> tuple[list[float], list[float], int, t
     seconds, losses, step = [], [], 0
     for epoch in range(epochs):
         start = time.perf_counter()
-        if hasattr(trainer, "_train_epoch"):
+        if hasattr(train_mod, "steps"):  # later versions: the loop's steps as functions
+            from mp1bench.loggers import NullLogger
+            from mp1bench.train.steps import Loop, train_epoch
+
+            loop = Loop(policy, opt, sched, ema, NullLogger(), step=step)
+            loss = train_epoch(loop, trainer._loader(epoch), trainer.device, epoch)
+            step = loop.step
+        elif hasattr(trainer, "_train_epoch"):
             from mp1bench.loggers import NullLogger
 
             loss, step = trainer._train_epoch(policy, opt, sched, ema, NullLogger(), epoch, step)

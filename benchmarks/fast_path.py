@@ -9,11 +9,75 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import torch
 
-from mp1bench.latency import compare_inference_paths
+from mp1bench.latency import alternate, build_policy, random_batch
+from mp1bench.policy import Shapes
+
+PATH_MODES = ("plain", "fast", "fast+compile")
+
+
+def compare_inference_paths(
+    method: str,
+    size: str = "cpu",
+    device: str | torch.device = "cpu",
+    modes: Iterable[str] = PATH_MODES,
+    warmup: int = 5,
+    reps: int = 50,
+    num_points: int = 512,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Return one row per inference path of `method` (plain, fast, fast+compile, and on CUDA
+    fast+graph), timed side by side on identical copies of one policy, alternated per rep.
+
+    Rows: method, size, mode, median_ms, iqr_ms, x_plain (median / plain median) and
+    max_abs_diff (largest difference of the path's actions from the plain path's for the
+    same noise).
+    """
+    device = torch.device(device)
+    shapes = Shapes(num_points=num_points, agent_pos_dim=9, action_dim=4)
+    obs = random_batch(shapes, 1, device, seed=seed)
+    flags = {
+        "plain": None,
+        "fast": {},
+        "fast+compile": {"compile": True},
+        "fast+graph": {"cuda_graph": True},
+    }
+    policies: dict[str, Any] = {}
+    for mode in modes:
+        policy = build_policy(method, shapes, size, device, None, seed)
+        if flags[mode] is not None:
+            policy.enable_fast_inference(1, device, obs_example=obs, **flags[mode])
+        policies[mode] = policy
+    noise = policies["plain"].draw_noise(1, torch.Generator().manual_seed(seed))
+    ref = policies["plain"].predict_action(obs, noise=noise)
+    diffs = {
+        m: float((p.predict_action(obs, noise=noise) - ref).abs().max())
+        for m, p in policies.items()
+    }
+    fns = {m: (lambda p=p: p.predict_action(obs)) for m, p in policies.items()}
+    times = alternate(fns, device, warmup, reps)
+    plain = float(np.median(times["plain"]))
+    rows = []
+    for mode, t in times.items():
+        q1, med, q3 = np.percentile(t, [25, 50, 75])
+        rows.append(
+            {
+                "method": method,
+                "size": size,
+                "mode": mode,
+                "median_ms": float(med),
+                "iqr_ms": float(q3 - q1),
+                "x_plain": float(med) / plain,
+                "max_abs_diff": diffs[mode],
+            }
+        )
+    return rows
 
 
 def main() -> None:

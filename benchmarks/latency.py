@@ -12,7 +12,8 @@ from pathlib import Path
 
 import torch
 
-from mp1bench.latency import markdown_table, measure_latency, ratios
+from mp1bench.latency import measure_latency
+from mp1bench.report.tables import latency_markdown, latency_ratios
 
 METHODS = ["mp1", "flowpolicy", "dp3", "simple_dp3"]
 
@@ -50,8 +51,8 @@ def main() -> None:
             fast=args.fast,
             num_points=args.points,
         )
-        rel = ratios(rows)
-        parts += ["", f"## size {size}", "", markdown_table(rows), ""]
+        rel = latency_ratios(rows)
+        parts += ["", f"## size {size}", "", latency_markdown(rows), ""]
         if "dp3" in rel:
             parts.append(f"- DP3 / MP1: {rel['dp3']:.2f}")
         if "flowpolicy" in rel:

@@ -1,18 +1,16 @@
-"""Inference latency of the policies, measured so that it can be trusted, and what a sweep costs.
+"""Inference latency of the policies, measured so that it can be trusted.
 
 `measure_latency` times `predict_action` (encoder, sampler loop, unnormalisation: everything a
 controller waits for) of several methods side by side: warm-up calls, device synchronisation
 around every timed call, many repetitions, the methods alternated (in a rotating order) within
 each repetition so that drift in the machine's load hits all of them alike. It reports median
 and interquartile range, the U-Net's forward alone, NFE and parameter counts, and optionally
-one training step. `estimate_sweep_cost` turns such measurements into the compute a sweep
-needs.
+one training step (from which `runner.cost.estimate_sweep_cost` works out what a sweep costs).
+Its rows are drawn as Markdown by `report.tables.latency_markdown`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import platform
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -20,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from mp1bench import profiles, registry
 from mp1bench.evaluate import time_calls
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.policy import Batch, Shapes
@@ -50,10 +49,6 @@ COLUMNS = (
     "train_batch",  # batch of the timed training step (None without train=True)
 )
 
-#: Meta-World's episode length in environment steps.
-EPISODE_STEPS = 200
-
-
 def device_name(device: torch.device | str) -> str:
     """Return a human-readable name of the device (GPU name, or the CPU model)."""
     device = torch.device(device)
@@ -72,26 +67,9 @@ def device_name(device: torch.device | str) -> str:
 def policy_config(
     method: str, size: str, overrides: Mapping[str, Mapping[str, Any]] | None = None
 ) -> Any:
-    """Return the policy config of `method` at profile `size`'s sizes ([policy.all] then
-    [policy.<method>]), then `overrides` in the same form ({"all": {...}, method: {...}})."""
-    from mp1bench.config import apply_overrides
-    from mp1bench.profiles import load_profile
-    from mp1bench.registry import get_policy_class
-
-    cls = get_policy_class(method)
-    prof = load_profile(size)
-    fields = {f.name for f in dataclasses.fields(cls.config_class)}
-    cfg = cls.config_class()
-    overrides = overrides or {}
-    for where, section, shared in (
-        (f"profile {prof.name} [policy.all]", prof.policy.get("all", {}), True),
-        (f"profile {prof.name} [policy.{method}]", prof.policy.get(method, {}), False),
-        ("policy_overrides['all']", overrides.get("all", {}), True),
-        (f"policy_overrides[{method!r}]", overrides.get(method, {}), False),
-    ):  # a shared section sets only the keys the method has
-        items = {k: v for k, v in section.items() if not shared or k in fields}
-        cfg = apply_overrides(cfg, items, what=where)
-    return cfg
+    """Return the policy config of `method` at profile `size`'s sizes (`profiles.policy_config`),
+    then `overrides` in the profile's form ({"all": {...}, method: {...}})."""
+    return profiles.policy_config(method, size, overrides)
 
 
 def build_policy(
@@ -104,10 +82,8 @@ def build_policy(
 ) -> Any:
     """Return `method`'s policy at `size`, on `device`, in eval mode, with a normaliser fit on
     random data of `shapes` (untrained weights: latency does not depend on them)."""
-    from mp1bench.registry import get_policy_class
-
     torch.manual_seed(seed)
-    cls = get_policy_class(method)
+    cls = registry.get_policy_class(method)
     policy = cls(policy_config(method, size, overrides), shapes)
     g = torch.Generator().manual_seed(seed)
     policy.set_normalizer(
@@ -182,7 +158,7 @@ def _train_call(policy: Any, batch: Batch) -> Callable[[], None]:
     return step
 
 
-def _alternate(
+def alternate(
     fns: Mapping[str, Callable[[], Any]], device: torch.device, warmup: int, reps: int
 ) -> dict[str, np.ndarray]:
     """Return reps times (ms) of each fn, timed one call at a time in a rotating order."""
@@ -242,7 +218,7 @@ def measure_latency(
     for m, p in policies.items():
         fns[f"{m}/predict"] = lambda p=p: p.predict_action(obs)
         fns[f"{m}/unet"] = _unet_call(p, device)
-    times = _alternate(fns, device, warmup, reps)
+    times = alternate(fns, device, warmup, reps)
 
     train_times: dict[str, np.ndarray] = {}
     tb = train_batch or TRAIN_BATCH.get(size, 32)
@@ -251,7 +227,7 @@ def measure_latency(
         for p in policies.values():
             p.train()
         steps = {m: _train_call(p, data) for m, p in policies.items()}
-        train_times = _alternate(steps, device, 1, train_reps or max(3, reps // 10))
+        train_times = alternate(steps, device, 1, train_reps or max(3, reps // 10))
         for p in policies.values():
             p.zero_grad(set_to_none=True)
             p.eval()
@@ -287,204 +263,4 @@ def measure_latency(
         )
         if fast:
             p.disable_fast_inference()
-    return rows
-
-
-def ratios(rows: list[dict[str, Any]], ref: str = "mp1") -> dict[str, float]:
-    """Return {method: median_ms / median_ms of `ref`} for the rows of one measurement."""
-    by = {r["method"]: r["median_ms"] for r in rows}
-    if ref not in by:
-        return {}
-    return {m: v / by[ref] for m, v in by.items()}
-
-
-def markdown_table(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
-    """Return a Markdown table of latency rows, with each method's latency relative to `ref`."""
-    rel = ratios(rows, ref)
-    train = any(r.get("train_step_ms") is not None for r in rows)
-    head = [
-        "method",
-        "size",
-        "NFE",
-        "params (M)",
-        "U-Net (M)",
-        "median ms",
-        "IQR ms",
-        "U-Net fwd ms",
-        f"x {ref}",
-    ]
-    if train:
-        head.append("train step ms")
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        cells = [
-            r["method"],
-            r["size"],
-            str(r["nfe"]),
-            f"{r['params_m']:.1f}",
-            f"{r['unet_params_m']:.1f}",
-            f"{r['median_ms']:.2f}",
-            f"{r['iqr_ms']:.2f}",
-            f"{r['unet_ms']:.2f}",
-            f"{rel[r['method']]:.2f}" if rel else "-",
-        ]
-        if train:
-            ts = r.get("train_step_ms")
-            cells.append(f"{ts:.0f} (b{r['train_batch']})" if ts is not None else "-")
-        lines.append("| " + " | ".join(cells) + " |")
-    if rows:
-        r = rows[0]
-        lines.append("")
-        lines.append(
-            f"Device: {r['device']} ({r['device_name']}), {r['threads']} threads, batch "
-            f"{r['batch']}, fast path {'on' if r['fast'] else 'off'}, {r['reps']} reps "
-            "(methods alternated)."
-        )
-    return "\n".join(lines)
-
-
-def episode_seconds(
-    latency_ms: float, n_action_steps: int, env_step_ms: float, episode_steps: int = EPISODE_STEPS
-) -> float:
-    """Return the seconds of one evaluation episode: one predict_action per executed action
-    chunk plus `episode_steps` environment steps (Meta-World: 200)."""
-    calls = math.ceil(episode_steps / n_action_steps)
-    return (calls * latency_ms + episode_steps * env_step_ms) / 1e3
-
-
-def estimate_sweep_cost(
-    jobs: Iterable[Any],
-    step_ms_by_method: Mapping[str, float],
-    episode_s_by_method: Mapping[str, float],
-    steps_per_epoch: int | Callable[[Any], int],
-    device: str = "",
-) -> dict[str, Any]:
-    """Return the compute a sweep needs, per method and in total.
-
-    Per job: training = epochs x steps_per_epoch x the method's measured step time (ms), and
-    evaluation = the evaluated epochs (0, eval_every, ..., and the last: `train.eval_epochs`)
-    x eval_episodes x the method's measured episode time (s). `steps_per_epoch` is a number, or
-    a function of the job (e.g. ceil(n_demos x episode samples / batch_size)). `device` names
-    where the step and episode times were measured (the estimate holds for that device only).
-    Methods without a measurement are listed under "unmeasured" and left out of the totals.
-
-    Returns {"device", "runs", "per_method": {method: {"runs", "train_steps", "train_h",
-    "eval_episodes", "eval_h", "total_h"}}, "total": {the same keys}, "unmeasured": [...]}.
-    """
-    per: dict[str, dict[str, float]] = {}
-    unmeasured: set[str] = set()
-    n_runs = 0
-    for job in jobs:
-        n_runs += 1
-        method, train = job.spec.method, dict(job.spec.train)
-        if method not in step_ms_by_method or method not in episode_s_by_method:
-            unmeasured.add(method)
-            continue
-        epochs = int(train["epochs"])
-        every = max(1, int(train.get("eval_every", epochs) or epochs))
-        n_evals = len(set(range(0, epochs + 1, every)) | {epochs})
-        spe = steps_per_epoch(job) if callable(steps_per_epoch) else int(steps_per_epoch)
-        steps = epochs * spe
-        episodes = n_evals * int(train.get("eval_episodes", 0))
-        row = per.setdefault(
-            method,
-            {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0},
-        )
-        row["runs"] += 1
-        row["train_steps"] += steps
-        row["train_h"] += steps * step_ms_by_method[method] / 3.6e6
-        row["eval_episodes"] += episodes
-        row["eval_h"] += episodes * episode_s_by_method[method] / 3600
-    total = {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0}
-    for row in per.values():
-        row["total_h"] = row["train_h"] + row["eval_h"]
-        for k in total:
-            total[k] += row[k]
-    total["total_h"] = total["train_h"] + total["eval_h"]
-    return {
-        "device": device,
-        "runs": n_runs,
-        "per_method": per,
-        "total": total,
-        "unmeasured": sorted(unmeasured),
-    }
-
-
-def format_sweep_cost(cost: Mapping[str, Any]) -> str:
-    """Return the lines `mp1bench sweep EXP --dry-run` prints for an estimate_sweep_cost()."""
-
-    def line(name: str, r: Mapping[str, Any]) -> str:
-        return (
-            f"  {name:12s} {r['runs']:4d} runs {r['train_steps']:>11,d} steps"
-            f" {r['train_h']:8.1f} h {r['eval_episodes']:>8,d} episodes {r['eval_h']:7.1f} h"
-            f"  total {r['total_h']:8.1f} h"
-        )
-
-    where = cost["device"] or "an unnamed device"
-    lines = [f"{cost['runs']} runs; compute estimated from times measured on {where}:"]
-    lines += [line(m, r) for m, r in sorted(cost["per_method"].items())]
-    lines.append(line("total", cost["total"]))
-    if cost["unmeasured"]:
-        lines.append(f"  not estimated (no measurement): {', '.join(cost['unmeasured'])}")
-    return "\n".join(lines)
-
-
-PATH_MODES = ("plain", "fast", "fast+compile")
-
-
-def compare_inference_paths(
-    method: str,
-    size: str = "cpu",
-    device: str | torch.device = "cpu",
-    modes: Iterable[str] = PATH_MODES,
-    warmup: int = 5,
-    reps: int = 50,
-    num_points: int = 512,
-    seed: int = 0,
-) -> list[dict[str, Any]]:
-    """Return one row per inference path of `method` (plain, fast, fast+compile, and on CUDA
-    fast+graph), timed side by side on identical copies of one policy, alternated per rep.
-
-    Rows: method, size, mode, median_ms, iqr_ms, x_plain (median / plain median) and
-    max_abs_diff (largest difference of the path's actions from the plain path's for the
-    same noise).
-    """
-    device = torch.device(device)
-    shapes = Shapes(num_points=num_points, agent_pos_dim=9, action_dim=4)
-    obs = random_batch(shapes, 1, device, seed=seed)
-    flags = {
-        "plain": None,
-        "fast": {},
-        "fast+compile": {"compile": True},
-        "fast+graph": {"cuda_graph": True},
-    }
-    policies: dict[str, Any] = {}
-    for mode in modes:
-        policy = build_policy(method, shapes, size, device, None, seed)
-        if flags[mode] is not None:
-            policy.enable_fast_inference(1, device, obs_example=obs, **flags[mode])
-        policies[mode] = policy
-    noise = policies["plain"].draw_noise(1, torch.Generator().manual_seed(seed))
-    ref = policies["plain"].predict_action(obs, noise=noise)
-    diffs = {
-        m: float((p.predict_action(obs, noise=noise) - ref).abs().max())
-        for m, p in policies.items()
-    }
-    fns = {m: (lambda p=p: p.predict_action(obs)) for m, p in policies.items()}
-    times = _alternate(fns, device, warmup, reps)
-    plain = float(np.median(times["plain"]))
-    rows = []
-    for mode, t in times.items():
-        q1, med, q3 = np.percentile(t, [25, 50, 75])
-        rows.append(
-            {
-                "method": method,
-                "size": size,
-                "mode": mode,
-                "median_ms": float(med),
-                "iqr_ms": float(q3 - q1),
-                "x_plain": float(med) / plain,
-                "max_abs_diff": diffs[mode],
-            }
-        )
     return rows

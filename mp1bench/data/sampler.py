@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -10,6 +11,7 @@ from torch.utils.data import Dataset
 
 from mp1bench.data.store import EpisodeStore
 from mp1bench.errors import UserError
+from mp1bench.nn.normalizer import MinMaxNormalizer
 
 
 def window_indices(
@@ -134,3 +136,20 @@ def fit_arrays(store: EpisodeStore) -> dict[str, np.ndarray]:
         "agent_pos": store.arrays["agent_pos"],
         "action": store.arrays["action"],
     }
+
+
+def build_dataset(store: EpisodeStore, cfg: Any) -> tuple[WindowDataset, MinMaxNormalizer]:
+    """Return (training windows, normaliser) of a demo store under a TrainConfig `cfg`: the
+    windows of the episodes left after the `val_ratio` split (DP3's seeded split), padded
+    `pad_after` steps past each end; the normaliser fit on every episode, held-out ones
+    included (as DP3's and MP1's release)."""
+    train_episodes, _ = split_episodes(store.n_episodes, cfg.val_ratio)
+    dataset = WindowDataset(
+        store,
+        cfg.horizon,
+        cfg.n_obs_steps,
+        cfg.n_action_steps,
+        episodes=train_episodes,
+        pad_after=cfg.pad_after_steps,
+    )
+    return dataset, MinMaxNormalizer.fit(fit_arrays(store))

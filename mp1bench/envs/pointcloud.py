@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -21,23 +22,32 @@ def depth_to_points(
     """
     depth = np.asarray(depth, dtype=np.float32)
     h, w = depth.shape
-    f = (h / 2.0) / math.tan(math.radians(fovy_deg) / 2.0)
-    cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
-    u = np.arange(w, dtype=np.float32)
-    v = np.arange(h, dtype=np.float32)
-    uu, vv = np.meshgrid(u, v)
-    rays = np.stack([(uu - cx) / f, -(vv - cy) / f, -np.ones_like(uu)], axis=-1)
-    cam_points = (rays * depth[..., None]).reshape(-1, 3)
+    cam_points = (_rays(h, w, float(fovy_deg)) * depth[..., None]).reshape(-1, 3)
     rot = np.asarray(cam_mat, dtype=np.float32).reshape(3, 3)
     world = cam_points @ rot.T + np.asarray(cam_pos, dtype=np.float32).reshape(1, 3)
     return world.astype(np.float32, copy=False)
 
 
+@functools.lru_cache(maxsize=8)
+def _rays(h: int, w: int, fovy_deg: float) -> np.ndarray:
+    """Return the (H, W, 3) float32 camera-frame rays of unit depth of an image (read-only)."""
+    f = (h / 2.0) / math.tan(math.radians(fovy_deg) / 2.0)
+    cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    rays = np.stack([(uu - cx) / f, -(vv - cy) / f, -np.ones_like(uu)], axis=-1)
+    rays.setflags(write=False)
+    return rays
+
+
 def crop_mask(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:
-    """Return the (M,) bool mask of the rows of `points` inside the closed box [lo, hi]."""
-    lo_a = np.asarray(lo, dtype=points.dtype)
-    hi_a = np.asarray(hi, dtype=points.dtype)
-    return np.all((points >= lo_a) & (points <= hi_a), axis=1)
+    """Return the (M,) bool mask of the rows of `points` (M, 3) inside the closed box [lo, hi].
+
+    The three per-axis tests are and-ed as bytes rather than by `np.all(axis=1)`, whose
+    reduction over a length-3 axis costs four times as much (the same mask)."""
+    inside = points >= np.asarray(lo, dtype=points.dtype)
+    inside &= points <= np.asarray(hi, dtype=points.dtype)
+    axes = inside.view(np.uint8)
+    return (axes[:, 0] & axes[:, 1] & axes[:, 2]).view(bool)
 
 
 def crop(points: np.ndarray, lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:

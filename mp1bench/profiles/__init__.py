@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mp1bench import registry
 from mp1bench.config import (
     TRAIN_VERSION,
     RunSpec,
@@ -71,8 +73,6 @@ def check_profile(name: str, data: dict[str, Any]) -> None:
     """Raise UserError for a key of a profile file that nothing reads: an unknown section,
     an unknown train setting, a [policy.<method>] of no installed policy or with a key that
     policy does not have, a [policy.all] key that no installed policy has, an unknown suite."""
-    from mp1bench import registry
-
     check_keys(f"section in profile {name}", data, PROFILE_KEYS)
     train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
     for section in ("train", "policy", "suite"):
@@ -153,10 +153,8 @@ def resolve(
     training code's versions and the task's settings (`TaskInfo.settings`).
     Raises UserError for an unknown method, task, profile, key or value.
     """
-    from mp1bench.registry import find_task, get_policy_class
-
-    cls = get_policy_class(method)
-    suite, info = find_task(task)
+    cls = registry.get_policy_class(method)
+    suite, info = registry.find_task(task)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise UserError(f"seed must be an integer >= 0, got {seed!r}")
     task = info.name  # an alias (a suite's short name) names the canonical task
@@ -177,17 +175,43 @@ def resolve(
 def _profile_configs(method: str, suite: str, profile: str) -> tuple[Any, TrainConfig, Profile]:
     """Return (policy config, train config, profile) of a method on a suite under a profile
     (frozen, so cached: a 400-run grid resolves in well under a second)."""
-    from mp1bench.registry import get_policy_class
-
-    cls = get_policy_class(method)
+    cls = registry.get_policy_class(method)
     prof = load_profile(profile)
     method_train = apply_overrides(
         TrainConfig(), dict(getattr(cls, "train_defaults", {})), what=f"{method} train_defaults"
     )
     train_base = {**prof.train, **prof.suite.get(suite, {}).get("train", {})}
     train = apply_overrides(method_train, train_base, what=f"profile {prof.name} [train]")
-    policy_fields = {f.name for f in dataclasses.fields(cls.config_class)}
-    shared = {k: v for k, v in prof.policy.get("all", {}).items() if k in policy_fields}
-    pcfg = apply_overrides(cls.config_class(), shared, what=f"profile {prof.name} [policy.all]")
-    pcfg = apply_overrides(pcfg, prof.policy.get(method, {}), what=f"profile [policy.{method}]")
-    return pcfg, train, prof
+    return policy_config(method, profile), train, prof
+
+
+def policy_config(
+    method: str, profile: str, overrides: Mapping[str, Mapping[str, Any]] | None = None
+) -> Any:
+    """Return the policy config of `method` under `profile`: its defaults, then the profile's
+    [policy.all] (the keys the method has), then [policy.<method>], then `overrides` in the
+    same form ({"all": {...}, method: {...}})."""
+    cls = registry.get_policy_class(method)
+    prof = load_profile(profile)
+    fields = {f.name for f in dataclasses.fields(cls.config_class)}
+    cfg = cls.config_class()
+    overrides = overrides or {}
+    for where, section, shared in (
+        (f"profile {prof.name} [policy.all]", prof.policy.get("all", {}), True),
+        (f"profile {prof.name} [policy.{method}]", prof.policy.get(method, {}), False),
+        ("policy overrides ['all']", overrides.get("all", {}), True),
+        (f"policy overrides [{method!r}]", overrides.get(method, {}), False),
+    ):  # a shared section sets only the keys the method has
+        items = {k: v for k, v in section.items() if not shared or k in fields}
+        cfg = apply_overrides(cfg, items, what=where)
+    return cfg
+
+
+def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, TrainConfig]:
+    """Return (policy config, train config) rebuilt from a spec; `runtime` holds inference-only
+    overrides (e.g. `device=cuda`, `nfe=2`) that are not part of the spec."""
+    cls = registry.get_policy_class(spec.method)
+    train_rt, policy_rt = split_overrides(list(runtime or []), cls)
+    pcfg = apply_overrides(cls.config_class(), dict(spec.policy), what=f"policy {spec.method}")
+    tcfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
+    return apply_overrides(pcfg, policy_rt), apply_overrides(tcfg, train_rt)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -123,3 +124,56 @@ def write_table(table: pd.DataFrame, name: str, caption: str, out_dir: Path) -> 
     paths[1].write_text(to_latex(table, caption, name))
     table.to_csv(paths[2], index=False)
     return paths
+
+
+def latency_ratios(rows: list[dict[str, Any]], ref: str = "mp1") -> dict[str, float]:
+    """Return {method: median_ms / median_ms of `ref`} for the rows of one measurement."""
+    by = {r["method"]: r["median_ms"] for r in rows}
+    if ref not in by:
+        return {}
+    return {m: v / by[ref] for m, v in by.items()}
+
+
+def latency_markdown(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
+    """Return a Markdown table of latency rows, with each method's latency relative to `ref`."""
+    rel = latency_ratios(rows, ref)
+    train = any(r.get("train_step_ms") is not None for r in rows)
+    head = [
+        "method",
+        "size",
+        "NFE",
+        "params (M)",
+        "U-Net (M)",
+        "median ms",
+        "IQR ms",
+        "U-Net fwd ms",
+        f"x {ref}",
+    ]
+    if train:
+        head.append("train step ms")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [
+            r["method"],
+            r["size"],
+            str(r["nfe"]),
+            f"{r['params_m']:.1f}",
+            f"{r['unet_params_m']:.1f}",
+            f"{r['median_ms']:.2f}",
+            f"{r['iqr_ms']:.2f}",
+            f"{r['unet_ms']:.2f}",
+            f"{rel[r['method']]:.2f}" if rel else "-",
+        ]
+        if train:
+            ts = r.get("train_step_ms")
+            cells.append(f"{ts:.0f} (b{r['train_batch']})" if ts is not None else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    if rows:
+        r = rows[0]
+        lines.append("")
+        lines.append(
+            f"Device: {r['device']} ({r['device_name']}), {r['threads']} threads, batch "
+            f"{r['batch']}, fast path {'on' if r['fast'] else 'off'}, {r['reps']} reps "
+            "(methods alternated)."
+        )
+    return "\n".join(lines)

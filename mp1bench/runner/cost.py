@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -118,3 +118,117 @@ def format_estimate(cost: dict, cal: Calibration) -> str:
     if cost["uncalibrated"]:
         lines.append(f"  no finished run to calibrate: {', '.join(cost['uncalibrated'])}")
     return "\n".join(lines)
+
+
+#: Meta-World's episode length in environment steps.
+EPISODE_STEPS = 200
+
+#: Meta-World step + 512-point observation on 2 CPU cores (benchmarks/obs_pipeline.py).
+ENV_STEP_MS = 7.0
+
+
+def episode_seconds(
+    latency_ms: float, n_action_steps: int, env_step_ms: float, episode_steps: int = EPISODE_STEPS
+) -> float:
+    """Return the seconds of one evaluation episode: one predict_action per executed action
+    chunk plus `episode_steps` environment steps (Meta-World: 200)."""
+    calls = math.ceil(episode_steps / n_action_steps)
+    return (calls * latency_ms + episode_steps * env_step_ms) / 1e3
+
+
+def estimate_sweep_cost(
+    jobs: Iterable[Any],
+    step_ms_by_method: Mapping[str, float],
+    episode_s_by_method: Mapping[str, float],
+    steps_per_epoch: int | Callable[[Any], int],
+    device: str = "",
+) -> dict[str, Any]:
+    """Return the compute a sweep needs, per method and in total.
+
+    Per job: training = epochs x steps_per_epoch x the method's measured step time (ms), and
+    evaluation = the evaluated epochs (0, eval_every, ..., and the last: `train.eval_epochs`)
+    x eval_episodes x the method's measured episode time (s). `steps_per_epoch` is a number, or
+    a function of the job (e.g. ceil(n_demos x episode samples / batch_size)). `device` names
+    where the step and episode times were measured (the estimate holds for that device only).
+    Methods without a measurement are listed under "unmeasured" and left out of the totals.
+
+    Returns {"device", "runs", "per_method": {method: {"runs", "train_steps", "train_h",
+    "eval_episodes", "eval_h", "total_h"}}, "total": {the same keys}, "unmeasured": [...]}.
+    """
+    per: dict[str, dict[str, float]] = {}
+    unmeasured: set[str] = set()
+    n_runs = 0
+    for job in jobs:
+        n_runs += 1
+        method, train = job.spec.method, dict(job.spec.train)
+        if method not in step_ms_by_method or method not in episode_s_by_method:
+            unmeasured.add(method)
+            continue
+        epochs = int(train["epochs"])
+        every = max(1, int(train.get("eval_every", epochs) or epochs))
+        n_evals = len(set(range(0, epochs + 1, every)) | {epochs})
+        spe = steps_per_epoch(job) if callable(steps_per_epoch) else int(steps_per_epoch)
+        steps = epochs * spe
+        episodes = n_evals * int(train.get("eval_episodes", 0))
+        row = per.setdefault(
+            method,
+            {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0},
+        )
+        row["runs"] += 1
+        row["train_steps"] += steps
+        row["train_h"] += steps * step_ms_by_method[method] / 3.6e6
+        row["eval_episodes"] += episodes
+        row["eval_h"] += episodes * episode_s_by_method[method] / 3600
+    total = {"runs": 0, "train_steps": 0, "train_h": 0.0, "eval_episodes": 0, "eval_h": 0.0}
+    for row in per.values():
+        row["total_h"] = row["train_h"] + row["eval_h"]
+        for k in total:
+            total[k] += row[k]
+    total["total_h"] = total["train_h"] + total["eval_h"]
+    return {
+        "device": device,
+        "runs": n_runs,
+        "per_method": per,
+        "total": total,
+        "unmeasured": sorted(unmeasured),
+    }
+
+
+def format_sweep_cost(cost: Mapping[str, Any]) -> str:
+    """Return the lines `mp1bench sweep EXP --dry-run` prints for an estimate_sweep_cost()."""
+
+    def line(name: str, r: Mapping[str, Any]) -> str:
+        return (
+            f"  {name:12s} {r['runs']:4d} runs {r['train_steps']:>11,d} steps"
+            f" {r['train_h']:8.1f} h {r['eval_episodes']:>8,d} episodes {r['eval_h']:7.1f} h"
+            f"  total {r['total_h']:8.1f} h"
+        )
+
+    where = cost["device"] or "an unnamed device"
+    lines = [f"{cost['runs']} runs; compute estimated from times measured on {where}:"]
+    lines += [line(m, r) for m, r in sorted(cost["per_method"].items())]
+    lines.append(line("total", cost["total"]))
+    if cost["unmeasured"]:
+        lines.append(f"  not estimated (no measurement): {', '.join(cost['unmeasured'])}")
+    return "\n".join(lines)
+
+
+def describe(profile: str, jobs: list[Any], results: str | Path | None = None) -> str:
+    """Return the compute estimate of `jobs` at `profile`: calibrated on this machine's finished
+    runs of the same profile when there are any, else from a `latency --train` measurement."""
+    cal = calibrate(results)
+    if any(p == profile for _m, p in cal.step_s):
+        return format_estimate(estimate(jobs, cal), cal)
+    size = "paper" if profile == "paper" else "cpu"
+    found = sorted((results_root(results) / "latency").glob(f"*_{size}.json"))
+    rows = [r for r in (read_json(found[-1]) if found else []) if r.get("train_step_ms")]
+    if not rows:
+        return f"cost: run `mp1bench latency --size {size} --train` first to estimate compute"
+    cost = estimate_sweep_cost(
+        jobs,
+        {r["method"]: r["train_step_ms"] for r in rows},
+        {r["method"]: episode_seconds(r["median_ms"], 3, ENV_STEP_MS) for r in rows},
+        lambda j: math.ceil(j.spec.train["n_demos"] * 200 / j.spec.train["batch_size"]),
+        device=rows[0].get("device_name", ""),
+    )
+    return format_sweep_cost(cost)

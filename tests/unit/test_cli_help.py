@@ -3,7 +3,8 @@ ends with an example, lists are accepted both ways."""
 
 import argparse
 
-from mp1bench.cli import _split, build_parser
+from mp1bench.cli import build_parser
+from mp1bench.cli.common import split
 
 
 def _commands(parser):
@@ -29,5 +30,5 @@ def test_every_option_has_help_and_every_command_an_example():
 
 
 def test_lists_are_accepted_with_spaces_or_commas():
-    assert _split(["mp1", "dp3,flowpolicy"]) == ["mp1", "dp3", "flowpolicy"]
-    assert _split("0,1") == ["0", "1"] and _split(None) == []
+    assert split(["mp1", "dp3,flowpolicy"]) == ["mp1", "dp3", "flowpolicy"]
+    assert split("0,1") == ["0", "1"] and split(None) == []

@@ -11,13 +11,12 @@ from mp1bench.latency import (
     COLUMNS,
     build_policy,
     count_net_calls,
-    estimate_sweep_cost,
-    format_sweep_cost,
-    markdown_table,
     measure_latency,
     random_batch,
 )
 from mp1bench.policy import Shapes
+from mp1bench.report.tables import latency_markdown
+from mp1bench.runner.cost import estimate_sweep_cost, format_sweep_cost
 
 TINY = {"all": {"down_dims": [16, 32], "time_embed_dim": 16}}
 SHAPES = Shapes(num_points=32, agent_pos_dim=9, action_dim=4)
@@ -56,7 +55,7 @@ def test_measure_latency_columns():
         assert r["train_step_ms"] > 0 and r["train_batch"] == 32
         assert 0 < r["unet_params_m"] <= r["params_m"]
         assert r["reps"] == 3 and r["device"] == "cpu" and r["device_name"]
-    assert "x mp1" in markdown_table(rows)
+    assert "x mp1" in latency_markdown(rows)
 
 
 def test_measure_latency_fast_path_and_no_train():

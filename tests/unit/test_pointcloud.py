@@ -61,3 +61,32 @@ def test_fps_pads_small_clouds_by_repetition():
     np.testing.assert_array_equal(out, pts[[0, 1, 2, 0, 1, 2, 0]])
     with pytest.raises(ValueError):
         farthest_point_sample(pts[:0], 4)
+
+
+def test_crop_mask_equals_the_all_axes_test_on_the_box_edges():
+    # the byte-wise and of the three axes is the same mask as np.all over them, edges included
+    from mp1bench.envs.pointcloud import crop_mask
+
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([-0.5, -0.2, 0.0], np.float32), np.array([0.5, 0.6, 0.45], np.float32)
+    pts = rng.uniform(-1, 1, (5000, 3)).astype(np.float32)
+    pts[:300] = np.where(rng.random((300, 3)) < 0.5, lo, hi)  # points exactly on the faces
+    pts[300:310, 1] = np.nan
+    expected = np.all((pts >= lo) & (pts <= hi), axis=1)
+    got = crop_mask(pts, lo, hi)
+    assert got.dtype == bool and got.shape == (5000,)
+    np.testing.assert_array_equal(got, expected)
+    assert 0 < got.sum() < len(pts)
+
+
+def test_back_projection_with_cached_rays_matches_the_formula_for_several_cameras():
+    rng = np.random.default_rng(1)
+    for h, w, fovy in ((16, 24, 60.0), (128, 128, 45.0), (16, 24, 60.0)):
+        depth = rng.uniform(0.5, 2.0, (h, w)).astype(np.float32)
+        pos = rng.normal(size=3).astype(np.float32)
+        rot = np.linalg.qr(rng.normal(size=(3, 3)))[0].astype(np.float32)
+        f = (h / 2.0) / math.tan(math.radians(fovy) / 2.0)
+        uu, vv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        rays = np.stack([(uu - (w - 1) / 2) / f, -(vv - (h - 1) / 2) / f, -np.ones_like(uu)], -1)
+        expected = (rays * depth[..., None]).reshape(-1, 3) @ rot.T + pos
+        np.testing.assert_array_equal(depth_to_points(depth, fovy, pos, rot), expected)

@@ -1,4 +1,5 @@
-"""Rollouts of a policy in a task's env (success per episode) and honest latency measurement."""
+"""Rollouts of a policy in a task's envs: K episodes in lockstep, per-episode noise, success
+rules, early stop, and honest (batch-1, synchronised) latency."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 from tqdm.auto import tqdm
+
+from mp1bench.video import EpisodeVideo
 
 ActFn = Callable[[dict[str, torch.Tensor], Sequence[torch.Generator]], torch.Tensor]
 
@@ -142,8 +145,6 @@ def rollout(
     `video` episodes keep, per policy call, the env's RGB image (`render_rgb()`) and the
     cloud the policy saw, in `result.videos`.
     """
-    from mp1bench.video import EpisodeVideo
-
     device = torch.device(device)
     envs = list(envs) if isinstance(envs, list | tuple) else [envs]
     result = EvalResult()

@@ -1,0 +1,34 @@
+"""What the command modules share: the parser class whose errors are one line, and the
+parsing of list and seed arguments."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from mp1bench.errors import UserError
+
+
+class Parser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors become UserError (one line, exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UserError(f"{self.prog}: {message}")
+
+
+def split(items: Sequence[str] | str | None) -> list[str]:
+    """Return list arguments given as `a b`, `a,b` or both, flattened."""
+    if isinstance(items, str):
+        items = [items]
+    return [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
+
+
+def seed(text: str | int) -> int:
+    """Return a seed argument as an int >= 0 (raises UserError otherwise)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise UserError(f"seed {text!r} is not an integer") from None
+    if seed < 0:
+        raise UserError(f"seed {seed} must be >= 0")
+    return seed

@@ -1,0 +1,128 @@
+"""The commands that make data and runs: `demos`, `import-minari`, `train`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from mp1bench.cli.common import seed
+from mp1bench.errors import UserError
+
+# Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
+# answer without importing torch, MuJoCo or the suites (seconds on a laptop).
+
+
+def _cmd_demos(args: argparse.Namespace) -> int:
+    from mp1bench.data.demos import generate_demos
+
+    path = generate_demos(args.task, n=args.n, points=args.points, seed=args.seed, root=args.data)
+    print(path)
+    return 0
+
+
+def _cmd_import_minari(args: argparse.Namespace) -> int:
+    from mp1bench.data.minari_import import import_minari
+
+    path = import_minari(
+        args.task, args.dataset_dir, n=args.n, points=args.points, seed=args.seed, root=args.data
+    )
+    print(path)
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from mp1bench.profiles import configs_of, resolve, split_inference_only
+    from mp1bench.registry import get_policy_class
+    from mp1bench.runner.lock import RunBusy, run_lock
+    from mp1bench.store import RunDir
+    from mp1bench.train import NonFiniteLoss, Preempted, train
+
+    overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
+    runtime = [*runtime, *args.runtime]
+    spec, _, _, prof = resolve(args.method, args.task, seed(args.seed), args.profile, overrides)
+    configs_of(spec, runtime)  # runtime values are checked before anything is written
+    run = RunDir.of(spec.run_id, args.results)
+    print(f"run {spec.run_id}: {run.path}", flush=True)
+    if runtime:
+        print(f"runtime settings (not part of the run id): {' '.join(runtime)}", flush=True)
+    try:
+        with run_lock(run.weights):  # the lock a sweep takes: one writer per run folder
+            summary = train(spec, results=args.results, data=args.data, runtime=runtime)
+    except RunBusy as exc:
+        raise UserError(f"run {spec.run_id} is being trained by another process ({exc})") from exc
+    except NonFiniteLoss as exc:
+        print(f"mp1bench: run failed: {exc} (see {run.error})", file=sys.stderr)
+        return 1
+    except Preempted as exc:
+        print(f"mp1bench: stopped: {exc}; run the same command again to resume", file=sys.stderr)
+        return 3
+    rates = ", ".join(
+        f"{e}:{r:.2f}" for e, r in zip(summary["eval_epochs"], summary["success_rates"])
+    )
+    print(
+        f"{spec.method} on {spec.task} seed {spec.seed} [{prof.name} profile"
+        f"{', reduced: not comparable to the paper' if prof.reduced else ''}]: "
+        f"top-5 success {summary['top5_mean']:.3f}, final {summary['final']:.3f}; "
+        f"per-epoch success {rates}; {summary['infer_ms_median']:.1f} ms per action chunk; "
+        f"{summary['wall_s']:.0f} s"
+    )
+    return 0
+
+
+def add_demos(sub: Any) -> None:
+    """Add the `demos` command to the sub-command parsers `sub`."""
+    p = sub.add_parser(
+        "demos",
+        help="generate expert demonstrations for a task",
+        epilog="Example: mp1bench demos push --n 10 --points 512",
+    )
+    p.add_argument("task", help="a task of an installed suite")
+    p.add_argument("--n", type=int, default=10, help="episodes to keep")
+    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
+    p.add_argument("--seed", type=int, default=0, help="demo base seed (default 0)")
+    p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
+    p.set_defaults(func=_cmd_demos)
+
+
+def add_import_minari(sub: Any) -> None:
+    """Add the `import-minari` command to the sub-command parsers `sub`."""
+    p = sub.add_parser(
+        "import-minari",
+        help="import a local Minari (D4RL) Adroit dataset as demos",
+        epilog="Example: mp1bench import-minari door ~/datasets/door-expert-v2",
+    )
+    p.add_argument("task", help="an Adroit task (door, hammer, pen)")
+    p.add_argument("dataset_dir", help="the dataset folder (holding data/main_data.hdf5)")
+    p.add_argument("--n", type=int, default=None, help="episodes to import (default all)")
+    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
+    p.add_argument("--seed", type=int, default=0, help="demo seed the store is filed under")
+    p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
+    p.set_defaults(func=_cmd_import_minari)
+
+
+def add_train(sub: Any) -> None:
+    """Add the `train` command to the sub-command parsers `sub`."""
+    p = sub.add_parser(
+        "train",
+        help="train and evaluate one method on one task",
+        epilog="Example: mp1bench train mp1 push --profile cpu --seed 1 lr=3e-4",
+    )
+    p.add_argument("method", help="a registered policy (mp1bench list policies)")
+    p.add_argument("task", help="a task of an installed suite (mp1bench list tasks)")
+    p.add_argument("--seed", type=int, default=0, help="training and evaluation seed (default 0)")
+    p.add_argument("--profile", default="smoke", help="smoke | cpu | paper | path/to/profile.toml")
+    p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
+    p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
+    p.add_argument(
+        "--runtime",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="inference-only setting (device, inference_path, nfe, ddim_steps), not part of the"
+        " run id (a bare key=value of one of these is moved here)",
+    )
+    p.add_argument(
+        "overrides", nargs="*", metavar="key=value", help="train or policy settings to change"
+    )
+    p.set_defaults(func=_cmd_train)

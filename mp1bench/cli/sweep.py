@@ -1,0 +1,183 @@
+"""The commands of an experiment's grid: `sweep` (local, Slurm) and `status`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from mp1bench.cli.common import seed, split
+from mp1bench.errors import UserError
+
+# Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
+# answer without importing torch, MuJoCo or the suites (seconds on a laptop).
+
+
+def _expansion(args: argparse.Namespace):
+    from mp1bench import registry
+    from mp1bench.runner import expand
+
+    seeds = [seed(x) for x in split(args.seeds)] or None
+    methods = split(args.methods) or None
+    for method in methods or []:
+        registry.get_policy_class(method)  # an unknown name fails here, with the closest one
+    tasks = [registry.find_task(t)[1].name for t in split(args.tasks)] or None
+    exp = expand(args.experiment, tasks, methods, seeds, args.profile)
+    if not exp.jobs and (tasks or methods or seeds):
+        given = {"tasks": tasks, "methods": methods, "seeds": seeds}
+        shown = "; ".join(f"--{k} {' '.join(map(str, v))}" for k, v in given.items() if v)
+        raise UserError(f"no run of experiment {exp.name} matches {shown}")
+    if exp.missing_tasks:
+        print(
+            f"note: {len(exp.missing_tasks)} tasks have no installed suite and are not run: "
+            f"{', '.join(exp.missing_tasks)}",
+            file=sys.stderr,
+        )
+    return exp
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mp1bench.runner import executors
+    from mp1bench.runner.status import pending
+    from mp1bench.store import results_root
+
+    exp = _expansion(args)
+    todo = pending(exp.jobs, args.results)
+    n_var = sum(bool(j.runtime) for j in exp.jobs)
+    n_todo_var = sum(bool(j.runtime) for j in todo)
+    what = f"{len(exp.jobs) - n_var} runs" + (
+        f" and {n_var} inference-only variants" if n_var else ""
+    )
+    left = f"{len(todo) - n_todo_var} runs and {n_todo_var} variants" if n_var else f"{len(todo)}"
+    print(
+        f"{exp.name} [{exp.profile} profile]: {what}, {len(exp.jobs) - len(todo)} "
+        f"done or running, {left} to run with the {args.executor} executor"
+    )
+    if args.dry_run:
+        from mp1bench.runner.cost import describe
+
+        print(describe(exp.profile, todo, args.results))
+        return 0
+    if not todo:
+        return 0
+    if args.executor in ("slurm", "submitit-local"):
+        cpus, mem_gb = executors.default_resources(todo)
+        opts = executors.SlurmOptions(
+            partition=args.partition,
+            time_min=args.time,
+            gpus=args.gpus,
+            cpus=args.cpus or cpus,
+            mem_gb=args.mem_gb or (mem_gb if args.cpus is None else 4.0 * args.cpus),
+            array_parallelism=args.array_parallelism,
+            signal_delay_s=args.signal_delay,
+            extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
+        )
+        folder = results_root(args.results) / "slurm" / exp.name
+        cluster = "slurm" if args.executor == "slurm" else "local"
+        handles = executors.submit_slurm(todo, args.results, args.data, folder, opts, cluster)
+        ids = sorted({str(h.job_id).split("_")[0] for h in handles})
+        print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
+        if args.wait or cluster == "local":
+            outcomes = [_result(h) for h in handles]
+            _print_status(exp, args.results)
+            return 1 if any(o["status"] == "failed" for o in outcomes) else 0
+        return 0
+    if args.executor == "debug":
+        outcomes = executors.run_debug(todo, args.results, args.data)
+    else:
+        try:
+            outcomes = executors.run_local(todo, args.results, args.data, args.jobs)
+        except executors.SweepStopped as exc:
+            print(f"mp1bench: sweep stopped by {exc}", file=sys.stderr)
+            return 3
+    failed = [o for o in outcomes if o["status"] == "failed"]
+    for o in failed:
+        print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
+    _print_status(exp, args.results)
+    return 1 if failed else 0
+
+
+def _result(handle) -> dict:
+    """Return a submitit job's outcome; a job that ended without one counts as failed."""
+    try:
+        return handle.result()
+    except Exception as exc:  # UncompletedJobError for a cancelled or killed task
+        return {"run_id": str(handle.job_id), "status": "failed", "error": str(exc).splitlines()[0]}
+
+
+def _print_status(exp, results) -> int:
+    from mp1bench.runner.status import job_state
+
+    rows = [job_state(j, results) for j in exp.jobs]
+    print(f"{'group':12s} {'variant':18s} {'method':11s} {'task':22s} seed {'run_id':12s} state")
+    for r in rows:
+        extra = f" {r['success']:.2f}" if "success" in r else ""
+        extra += f" {r['error']}" if "error" in r else ""
+        print(
+            f"{r['group']:12s} {r['variant']:18s} {r['method']:11s} {r['task']:22s} "
+            f"{r['seed']:4d} {r['run_id']:12s} {r['state']}{extra}"
+        )
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["state"]] = counts.get(r["state"], 0) + 1
+    print(
+        f"{exp.name} [{exp.profile}]: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    )
+    return 0
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    return _print_status(_expansion(args), args.results)
+
+
+def add_sweep_and_status(sub: Any) -> None:
+    """Add the `sweep` command to the sub-command parsers `sub`."""
+    for name, func, text in (
+        ("sweep", _cmd_sweep, "run every pending run of an experiment"),
+        ("status", _cmd_status, "show the state of every run of an experiment"),
+    ):
+        p = sub.add_parser(
+            name,
+            help=text,
+            epilog=f"Example: mp1bench {name} table1 --profile cpu --seeds 0 --tasks push reach",
+        )
+        p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
+        p.add_argument("--tasks", nargs="+", help="only these tasks (a b or a,b)")
+        p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
+        p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
+        p.add_argument("--profile", help="override the experiment's profile")
+        p.add_argument("--results", default=None, help="results root (default ./results)")
+        p.add_argument("--data", default=None, help="demo root (default ./data)")
+        p.set_defaults(func=func)
+        if name == "status":
+            continue
+        p.add_argument(
+            "--executor",
+            choices=["local", "debug", "slurm", "submitit-local"],
+            default="local",
+            help="where runs go: this machine (local), in-process raising errors (debug), "
+            "Slurm job arrays, or submitit's local executor",
+        )
+        p.add_argument("--jobs", type=int, default=1, help="local: parallel processes")
+        p.add_argument("--dry-run", action="store_true", help="print what would run")
+        p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
+        p.add_argument("--partition", help="slurm: partition (default: the cluster's)")
+        p.add_argument("--time", type=int, default=600, help="slurm: minutes per job")
+        p.add_argument("--gpus", type=int, default=0, help="slurm: GPUs per run (default 0)")
+        p.add_argument(
+            "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
+        )
+        p.add_argument(
+            "--mem-gb", type=float, default=None, help="slurm: memory per run (default 4 per CPU)"
+        )
+        p.add_argument(
+            "--array-parallelism", type=int, default=64, help="slurm: array tasks at once"
+        )
+        p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
+        p.add_argument(
+            "--slurm-extra",
+            action="append",
+            default=[],
+            metavar="key=value",
+            help="slurm: any other sbatch option (repeatable)",
+        )

@@ -1,0 +1,53 @@
+"""The machine and process a run is on: where it ran (`where`), and the signals that ask it
+to stop (`stop_signals`)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import torch
+
+
+def where() -> dict[str, Any]:
+    """Return the host, Python and torch versions, Slurm ids and GPU of this process."""
+    info = {
+        "host": platform.node(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+    }
+    for key in ("SLURM_JOB_ID", "SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID"):
+        if key in os.environ:
+            info[key.lower()] = os.environ[key]
+    if torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name()
+    return info
+
+
+@contextmanager
+def stop_signals() -> Iterator[dict[str, int]]:
+    """Record SIGTERM / SIGUSR2 / SIGINT in the yielded dict instead of dying (main thread
+    only; the run checkpoints at the end of its epoch and stops); on leaving, a recorded
+    signal is passed to the handler that was installed before (submitit's requeue handler,
+    for instance)."""
+    flag: dict[str, Any] = {}
+    handled = (signal.SIGTERM, signal.SIGUSR2, signal.SIGINT)
+    old: dict[int, Any] = {}
+    try:
+        for sig in handled:
+            old[sig] = signal.signal(sig, lambda s, _f: flag.__setitem__("signal", s))
+    except ValueError:  # not the main thread: signals stay as they are
+        pass
+    try:
+        yield flag
+        if "signal" in flag:  # hand the signal on (submitit requeues from our checkpoint)
+            previous = old.get(flag["signal"])
+            if callable(previous):
+                previous(flag["signal"], None)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)

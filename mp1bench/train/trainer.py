@@ -1,0 +1,308 @@
+"""The Trainer: one run spec trained end to end in its run folder (demos, policy, loop,
+evaluations, checkpoints, resume, failure records, final weights and summary)."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import traceback
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from mp1bench import registry
+from mp1bench.config import RunSpec, to_dict
+from mp1bench.data.demos import generate_demos
+from mp1bench.data.sampler import build_dataset
+from mp1bench.data.store import check_store, read_store
+from mp1bench.errors import UserError
+from mp1bench.evaluate.runs import RunEvaluator, close, evaluate_variants
+from mp1bench.host import stop_signals, where
+from mp1bench.loggers import make_logger
+from mp1bench.nn.ema import EMA
+from mp1bench.policy import Shapes
+from mp1bench.profiles import configs_of, load_profile
+from mp1bench.report import protocols
+from mp1bench.rng import isolated_rng, set_rng_states
+from mp1bench.runner import runtime_variants
+from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
+from mp1bench.train.steps import (
+    Loop,
+    choose_device,
+    eval_epochs,
+    make_optimizer,
+    make_schedule,
+    train_epoch,
+)
+
+log = logging.getLogger(__name__)
+
+
+class Preempted(RuntimeError):
+    """A signal (SIGTERM, SIGUSR2) asked the run to stop; a checkpoint was written."""
+
+
+class Trainer:
+    """Trains one run spec end to end in its run folder (re-entrant: resumes from it)."""
+
+    def __init__(
+        self,
+        spec: RunSpec,
+        results: str | Path | None = None,
+        data: str | Path | None = None,
+        runtime: list[str] | None = None,
+        progress: bool = True,
+    ) -> None:
+        self.spec = spec
+        self.run = RunDir.of(spec.run_id, results)
+        self.data = data
+        self.progress = progress
+        self.pcfg, self.cfg = configs_of(spec, runtime)
+        self.device = choose_device(self.cfg.device)
+
+    def __call__(self) -> dict[str, Any]:
+        """Run (or resume, or return the finished summary of) the spec; returns summary.json."""
+        if self.run.done:
+            return read_json(self.run.summary)
+        self._write_spec()
+        self.run.error.unlink(missing_ok=True)
+        append_jsonl(self.run.where, {**where(), "time": datetime.now(UTC).isoformat()})
+        try:
+            return self._train()
+        except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
+            raise
+        except BaseException as exc:
+            self._write_error(exc)
+            raise
+
+    def _write_error(self, exc: BaseException) -> None:
+        record = {
+            "run_id": self.spec.run_id,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "time": datetime.now(UTC).isoformat(),
+            "where": where(),
+        }
+        try:
+            write_json(self.run.error, record)
+        except OSError as write_exc:  # a full disk or read-only folder: keep the cause
+            log.warning("could not write %s: %s", self.run.error, write_exc)
+
+    def reevaluate(self, name: str) -> dict[str, Any]:
+        """Evaluate the finished run's EMA weights under this trainer's runtime settings (NFE,
+        DDIM steps) and append the record to evals/<name>.jsonl; an existing record (a run
+        evaluates its experiments' variants when it finishes training) is returned instead.
+        Raises UserError if the run has not finished or its weights are not on this machine."""
+        done = read_jsonl(self.run.extra_evals / f"{name}.jsonl")
+        if done:
+            return done[0]
+        rec = {**self.evaluate_final(), "name": name, "epoch": self.cfg.epochs}
+        append_jsonl(self.run.extra_evals / f"{name}.jsonl", rec)
+        return rec
+
+    def evaluate_final(self, episodes: range | None = None) -> dict[str, Any]:
+        """Return the evaluation record of the finished run's EMA weights on evaluation
+        episodes `episodes` (default: the run's own, 0 .. eval_episodes - 1; other ranges
+        draw other, still odd, env seeds). Nothing is written. Raises UserError if the run
+        has not finished."""
+        final = self.run.final
+        if not self.run.done:
+            raise UserError(f"run {self.spec.run_id} has not finished; train it first")
+        if not final.exists():
+            raise UserError(
+                f"run {self.spec.run_id} finished elsewhere: its weights {final} are not here"
+            )
+        policy = self._setup()
+        policy.load_state_dict(self.run.load_weights()["ema"])
+        return self.evaluator.evaluate(policy, seeds=self.evaluator.seeds(episodes))
+
+    def _write_spec(self) -> None:
+        spec = to_dict(self.spec)
+        if self.run.spec.exists():
+            if read_json(self.run.spec).get("spec") != spec:
+                raise UserError(f"{self.run.spec} holds another spec; the run folder is corrupt")
+            return
+        write_json(self.run.spec, {"run_id": self.spec.run_id, "spec": spec})
+
+    def _setup(self) -> Any:
+        """Return the policy at its seeded initial weights, its normaliser fit; set
+        `evaluator`, `dataset` and `demo_digest` (generating the demos if needed)."""
+        cfg, spec = self.cfg, self.spec
+        if cfg.num_threads > 0:
+            torch.set_num_threads(cfg.num_threads)
+        self.evaluator = RunEvaluator(spec, cfg, self.device, self.run.path, self.progress)
+        info = self.evaluator.info
+        store_path = generate_demos(
+            spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
+        )
+        store = read_store(store_path)
+        check_store(store, cfg.num_points, info.agent_pos_dim, info.action_dim)
+        self.demo_digest = store.digest()
+        self.dataset, normalizer = build_dataset(store, cfg)
+        shapes = Shapes(
+            num_points=cfg.num_points,
+            agent_pos_dim=store.arrays["agent_pos"].shape[-1],
+            action_dim=store.arrays["action"].shape[-1],
+            horizon=cfg.horizon,
+            n_obs_steps=cfg.n_obs_steps,
+            n_action_steps=cfg.n_action_steps,
+        )
+        torch.manual_seed(spec.seed)
+        np.random.seed(spec.seed)
+        policy = registry.get_policy_class(spec.method)(self.pcfg, shapes)
+        policy.set_normalizer(normalizer)
+        return policy.to(self.device)
+
+    def _loader(self, epoch: int) -> Iterator[dict[str, torch.Tensor]]:
+        """Return the epoch's shuffled batches (the order DataLoader(shuffle=True) gives)."""
+        gen = torch.Generator().manual_seed(self.spec.seed * 100_003 + epoch)
+        return self.dataset.epoch(self.cfg.batch_size, gen)
+
+    def _train(self) -> dict[str, Any]:
+        """Train every epoch not yet trained: epoch, evaluate if due, checkpoint, stop."""
+        cfg, spec = self.cfg, self.spec
+        loop = self._start_loop()
+        bar = tqdm(
+            range(loop.start, cfg.epochs + 1),
+            desc=f"{spec.method} {spec.task} s{spec.seed}",
+            unit="ep",
+            disable=not self.progress,
+        )
+        try:
+            with stop_signals() as stop:
+                for epoch in bar:
+                    loss = self._epoch(loop, epoch, bar)
+                    evaluated = self._evaluate_if_due(loop, epoch, loss, bar)
+                    last = epoch == cfg.epochs
+                    if evaluated or last or stop or epoch % max(1, cfg.ckpt_every) == 0:
+                        self.run.save_checkpoint(loop.checkpoint(epoch))
+                    if stop and not last:
+                        break  # leave stop_signals first: it hands the signal on
+            if stop and epoch != cfg.epochs:
+                raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
+        finally:
+            bar.close()
+            loop.logger.close()
+            close(loop.envs)
+        return self._finish(loop.ema.model, loop.step, loop.wall())
+
+    def _start_loop(self) -> Loop:
+        """Return the loop at its start: fresh, or resumed from the run's checkpoint (its
+        weights, optimiser, schedule, EMA and random states; the logs cut back to it)."""
+        cfg, spec = self.cfg, self.spec
+        policy = self._setup()
+        opt = make_optimizer(policy, cfg)
+        sched = make_schedule(opt, cfg, math.ceil(len(self.dataset) / cfg.batch_size))
+        ema = EMA(policy, cfg.ema_power, cfg.ema_max)
+        logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
+        loop = Loop(policy, opt, sched, ema, logger)
+        wall_before = 0.0
+        ckpt = self.run.load_checkpoint()
+        if ckpt is not None:
+            policy.load_state_dict(ckpt["policy"])
+            ema.load_state_dict(ckpt["ema"])
+            opt.load_state_dict(ckpt["optimizer"])
+            sched.load_state_dict(ckpt["scheduler"])
+            set_rng_states(ckpt)
+            loop.start, loop.step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
+            log.info("resuming %s from epoch %d", spec.run_id, loop.start)
+        else:  # records of an attempt whose weights are gone (another machine): start afresh
+            for path in (self.run.evals, self.run.train_log):
+                path.unlink(missing_ok=True)
+        # epochs trained after the checkpoint are trained again: their log lines go
+        kept = [r for r in read_jsonl(self.run.train_log) if r.get("epoch", -1) < loop.start]
+        if self.run.train_log.exists():
+            write_jsonl(self.run.train_log, kept)
+        loop.due = set(eval_epochs(cfg)) - {r["epoch"] for r in self.run.read_evals()}
+        loop.t0 = time.perf_counter() - wall_before
+        return loop
+
+    def _epoch(self, loop: Loop, epoch: int, bar: Any) -> float:
+        """Train one epoch, log its mean loss and return it."""
+        loss = train_epoch(loop, self._loader(epoch), self.device, epoch)
+        append_jsonl(self.run.train_log, {"epoch": epoch, "step": loop.step, "loss": loss})
+        bar.set_postfix(loss=f"{loss:.4f}", step=loop.step)
+        return loss
+
+    def _evaluate_if_due(self, loop: Loop, epoch: int, loss: float, bar: Any) -> bool:
+        """Evaluate the EMA weights if `epoch` is due and not yet recorded; return whether."""
+        if epoch not in loop.due:
+            return False
+        with isolated_rng():  # evaluating never moves training's RNGs
+            loop.envs = loop.envs or self.evaluator.make_envs()
+            rec = self.evaluator.evaluate(loop.ema.model, loop.envs, tag=f"epoch{epoch}")
+        rec.update(
+            epoch=epoch,
+            step=loop.step,
+            train_loss=loss,
+            lr=loop.sched.get_last_lr()[0],
+            wall_s=loop.wall(),
+        )
+        append_jsonl(self.run.evals, rec)
+        loop.logger.log_eval(loop.step, rec)
+        loop.due.discard(epoch)
+        bar.set_postfix(loss=f"{loss:.4f}", success=rec["success_rate"])
+        return True
+
+    def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
+        """Evaluate the inference-only variants, write final.pt and summary.json, drop the
+        checkpoint; return the summary."""
+        started = time.perf_counter()
+        variants = evaluate_variants(
+            self.run, model, self.pcfg, self.evaluator, runtime_variants(self.spec)
+        )
+        summary = {
+            **self._summary(model, step, wall),
+            "variants": variants,
+            "variants_s": time.perf_counter() - started,  # not in wall_s: the variants' evals
+        }
+        torch.save({"ema": model.state_dict(), "spec": to_dict(self.spec)}, self.run.final)
+        write_json(self.run.summary, summary)
+        self.run.ckpt.unlink(missing_ok=True)
+        return summary
+
+    def _summary(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
+        records = self.run.read_evals()
+        rates = [r["success_rate"] for r in records]
+        profile = load_profile(self.spec.profile)
+        nan = float("nan")
+        return {
+            "run_id": self.spec.run_id,
+            "method": self.spec.method,
+            "task": self.spec.task,
+            "seed": self.spec.seed,
+            "profile": profile.name,
+            "profile_deviations": list(profile.deviations),
+            "epochs": self.cfg.epochs,
+            "steps": step,
+            "eval_episodes": self.cfg.eval_episodes,
+            "eval_epochs": [r["epoch"] for r in records],
+            "success_rates": rates,
+            "top5_mean": protocols.paper_top5(rates) if rates else nan,
+            "final": protocols.final(rates) if rates else nan,
+            "best": protocols.best(rates) if rates else nan,
+            "infer_ms_median": float(np.median([r["infer_ms_median"] for r in records])),
+            "nfe": model.nfe,
+            "demo_digest": self.demo_digest,
+            "n_params": sum(p.numel() for p in model.parameters()),
+            "wall_s": wall,
+            "device": str(self.device),
+            "where": where(),
+            "finished_at": datetime.now(UTC).isoformat(),
+            "policy_config": to_dict(self.pcfg),
+            "train_config": to_dict(self.cfg),
+        }
+
+
+def train(spec: RunSpec, **kwargs: Any) -> dict[str, Any]:
+    """Train `spec` (see Trainer) and return its summary."""
+    return Trainer(spec, **kwargs)()
+
+
+__all__ = ["Preempted", "Trainer", "train"]

@@ -49,6 +49,7 @@ COLUMNS = (
     "train_batch",  # batch of the timed training step (None without train=True)
 )
 
+
 def device_name(device: torch.device | str) -> str:
     """Return a human-readable name of the device (GPU name, or the CPU model)."""
     device = torch.device(device)
@@ -214,53 +215,79 @@ def measure_latency(
             p.enable_fast_inference(
                 batch, device, cuda_graph=graph, compile=compile, obs_example=obs
             )
+    times = alternate(_inference_calls(policies, obs, device), device, warmup, reps)
+    tb = train_batch or TRAIN_BATCH.get(size, 32)
+    data = random_batch(shapes, tb, device, actions=True, seed=seed) if train else None
+    train_times = _train_times(policies, data, device, train_reps or max(3, reps // 10))
+    where = {
+        "size": size,
+        "device": device.type,
+        "device_name": device_name(device),
+        "threads": torch.get_num_threads(),
+        "batch": batch,
+        "fast": bool(fast),
+    }
+    rows = []
+    for m, p in policies.items():
+        step = train_times.get(m)
+        rows.append(_row(m, p, times, where, step, tb if train else None))
+        if fast:
+            p.disable_fast_inference()
+    return rows
+
+
+def _inference_calls(
+    policies: dict[str, Any], obs: Batch, device: torch.device
+) -> dict[str, Callable[[], Any]]:
+    """Return the timed calls of each method: predict_action at `obs` and its U-Net alone."""
     fns: dict[str, Callable[[], Any]] = {}
     for m, p in policies.items():
         fns[f"{m}/predict"] = lambda p=p: p.predict_action(obs)
         fns[f"{m}/unet"] = _unet_call(p, device)
-    times = alternate(fns, device, warmup, reps)
+    return fns
 
-    train_times: dict[str, np.ndarray] = {}
-    tb = train_batch or TRAIN_BATCH.get(size, 32)
-    if train:
-        data = random_batch(shapes, tb, device, actions=True, seed=seed)
-        for p in policies.values():
-            p.train()
-        steps = {m: _train_call(p, data) for m, p in policies.items()}
-        train_times = alternate(steps, device, 1, train_reps or max(3, reps // 10))
-        for p in policies.values():
-            p.zero_grad(set_to_none=True)
-            p.eval()
 
-    rows = []
-    name = device_name(device)
-    for m, p in policies.items():
-        t, u = times[f"{m}/predict"], times[f"{m}/unet"]
-        q1, med, q3 = np.percentile(t, [25, 50, 75])
-        uq1, umed, uq3 = np.percentile(u, [25, 50, 75])
-        rows.append(
-            {
-                "method": m,
-                "size": size,
-                "device": device.type,
-                "device_name": name,
-                "threads": torch.get_num_threads(),
-                "batch": batch,
-                "fast": bool(fast),
-                "nfe": int(p.nfe),
-                "params_m": _n_params(p),
-                "unet_params_m": _n_params(p.unet),
-                "median_ms": float(med),
-                "iqr_ms": float(q3 - q1),
-                "q1_ms": float(q1),
-                "q3_ms": float(q3),
-                "unet_ms": float(umed),
-                "unet_iqr_ms": float(uq3 - uq1),
-                "reps": int(len(t)),
-                "train_step_ms": float(np.median(train_times[m])) if train else None,
-                "train_batch": tb if train else None,
-            }
-        )
-        if fast:
-            p.disable_fast_inference()
-    return rows
+def _train_times(
+    policies: dict[str, Any], data: Batch | None, device: torch.device, reps: int
+) -> dict[str, np.ndarray]:
+    """Return {method: ms of one training step} timed alternately (none without `data`)."""
+    if data is None:
+        return {}
+    for p in policies.values():
+        p.train()
+    steps = {m: _train_call(p, data) for m, p in policies.items()}
+    times = alternate(steps, device, 1, reps)
+    for p in policies.values():
+        p.zero_grad(set_to_none=True)
+        p.eval()
+    return times
+
+
+def _row(
+    method: str,
+    policy: Any,
+    times: dict[str, np.ndarray],
+    where: dict[str, Any],
+    train_ms: np.ndarray | None,
+    train_batch: int | None,
+) -> dict[str, Any]:
+    """Return one row (keys: COLUMNS) of a method's timed calls."""
+    t, u = times[f"{method}/predict"], times[f"{method}/unet"]
+    q1, med, q3 = np.percentile(t, [25, 50, 75])
+    uq1, umed, uq3 = np.percentile(u, [25, 50, 75])
+    return {
+        "method": method,
+        **where,
+        "nfe": int(policy.nfe),
+        "params_m": _n_params(policy),
+        "unet_params_m": _n_params(policy.unet),
+        "median_ms": float(med),
+        "iqr_ms": float(q3 - q1),
+        "q1_ms": float(q1),
+        "q3_ms": float(q3),
+        "unet_ms": float(umed),
+        "unet_iqr_ms": float(uq3 - uq1),
+        "reps": int(len(t)),
+        "train_step_ms": float(np.median(train_ms)) if train_ms is not None else None,
+        "train_batch": train_batch,
+    }

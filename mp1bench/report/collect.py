@@ -157,50 +157,62 @@ def collect(
     exp = load_experiment(experiment)
     expansion = expand(experiment, seeds=seeds, profile=profile)
     groups = {g.get("name", "main"): g for g in exp.get("grid", [])}
-    rows: list[dict[str, Any]] = []
-    for job in expansion.jobs:
-        variants = groups[job.group].get("variants", [{"name": "default"}])
-        spec_v = next((v for v in variants if v.get("name", "default") == job.variant), {})
-        runtime = _parse_kv(job.runtime)
-        row = _empty(
-            group=job.group,
-            variant=job.variant,
-            method=job.spec.method,
-            task=job.spec.task,
-            seed=job.spec.seed,
-            run_id=job.spec.run_id,
-            runtime=runtime,
-            overrides=dict(spec_v.get("overrides", {})),
-            profile=job.spec.profile,
-            epochs=job.spec.train.get("epochs"),
-            eval_episodes=job.spec.train.get("eval_episodes"),
-            **_task_meta(job.spec.task),
-        )
-        try:
-            measured = _read_run(RunDir.of(job.spec.run_id, results_root), runtime, job.variant)
-        except (UserError, KeyError, TypeError, ValueError) as exc:  # a corrupt record: its cell
-            measured = {"state": "missing", "detail": f"failed: corrupt record ({exc})"[:160]}
-        row.update({k: v for k, v in measured.items() if v is not None})
-        rows.append(row)
+    rows = [_job_row(job, groups, results_root) for job in expansion.jobs]
     missing = set(expansion.missing_tasks)
     for gname, group in groups.items():
         tasks = [t.split(":")[-1] for t in _task_list(group["tasks"])]
         for task in (t for t in tasks if t in missing):
-            for variant in group.get("variants", [{"name": "default"}]):
-                for method in group["methods"]:
-                    for seed in (s for s in group["seeds"] if not seeds or s in seeds):
-                        rows.append(
-                            _empty(
-                                group=gname,
-                                variant=variant.get("name", "default"),
-                                method=method,
-                                task=task,
-                                seed=seed,
-                                detail="task not installed",
-                                overrides=dict(variant.get("overrides", {})),
-                                runtime=dict(variant.get("runtime", {})),
-                                profile=group.get("profile", expansion.profile),
-                                **_task_meta(task),
-                            )
-                        )
+            rows += _uninstalled_rows(gname, group, task, seeds, expansion.profile)
     return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _job_row(job: Any, groups: dict[str, Any], results_root: str | Path | None) -> dict:
+    """Return the cell of one job of the grid, with what its run's records measured."""
+    variants = groups[job.group].get("variants", [{"name": "default"}])
+    spec_v = next((v for v in variants if v.get("name", "default") == job.variant), {})
+    runtime = _parse_kv(job.runtime)
+    row = _empty(
+        group=job.group,
+        variant=job.variant,
+        method=job.spec.method,
+        task=job.spec.task,
+        seed=job.spec.seed,
+        run_id=job.spec.run_id,
+        runtime=runtime,
+        overrides=dict(spec_v.get("overrides", {})),
+        profile=job.spec.profile,
+        epochs=job.spec.train.get("epochs"),
+        eval_episodes=job.spec.train.get("eval_episodes"),
+        **_task_meta(job.spec.task),
+    )
+    try:
+        measured = _read_run(RunDir.of(job.spec.run_id, results_root), runtime, job.variant)
+    except (UserError, KeyError, TypeError, ValueError) as exc:  # a corrupt record: its cell
+        measured = {"state": "missing", "detail": f"failed: corrupt record ({exc})"[:160]}
+    row.update({k: v for k, v in measured.items() if v is not None})
+    return row
+
+
+def _uninstalled_rows(
+    gname: str, group: dict[str, Any], task: str, seeds: list[int] | None, profile: str
+) -> list[dict]:
+    """Return the missing cells of a group's task whose suite is not installed."""
+    rows = []
+    for variant in group.get("variants", [{"name": "default"}]):
+        for method in group["methods"]:
+            for seed in (s for s in group["seeds"] if not seeds or s in seeds):
+                rows.append(
+                    _empty(
+                        group=gname,
+                        variant=variant.get("name", "default"),
+                        method=method,
+                        task=task,
+                        seed=seed,
+                        detail="task not installed",
+                        overrides=dict(variant.get("overrides", {})),
+                        runtime=dict(variant.get("runtime", {})),
+                        profile=group.get("profile", profile),
+                        **_task_meta(task),
+                    )
+                )
+    return rows

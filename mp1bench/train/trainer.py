@@ -27,8 +27,7 @@ from mp1bench.host import stop_signals, where
 from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.policy import Shapes
-from mp1bench.profiles import configs_of, load_profile
-from mp1bench.report import protocols
+from mp1bench.profiles import configs_of
 from mp1bench.rng import isolated_rng, set_rng_states
 from mp1bench.runner import runtime_variants
 from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
@@ -40,6 +39,7 @@ from mp1bench.train.steps import (
     make_schedule,
     train_epoch,
 )
+from mp1bench.train.summary import run_summary
 
 log = logging.getLogger(__name__)
 
@@ -258,7 +258,7 @@ class Trainer:
             self.run, model, self.pcfg, self.evaluator, runtime_variants(self.spec)
         )
         summary = {
-            **self._summary(model, step, wall),
+            **run_summary(self, model, step, wall),
             "variants": variants,
             "variants_s": time.perf_counter() - started,  # not in wall_s: the variants' evals
         }
@@ -266,38 +266,6 @@ class Trainer:
         write_json(self.run.summary, summary)
         self.run.ckpt.unlink(missing_ok=True)
         return summary
-
-    def _summary(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
-        records = self.run.read_evals()
-        rates = [r["success_rate"] for r in records]
-        profile = load_profile(self.spec.profile)
-        nan = float("nan")
-        return {
-            "run_id": self.spec.run_id,
-            "method": self.spec.method,
-            "task": self.spec.task,
-            "seed": self.spec.seed,
-            "profile": profile.name,
-            "profile_deviations": list(profile.deviations),
-            "epochs": self.cfg.epochs,
-            "steps": step,
-            "eval_episodes": self.cfg.eval_episodes,
-            "eval_epochs": [r["epoch"] for r in records],
-            "success_rates": rates,
-            "top5_mean": protocols.paper_top5(rates) if rates else nan,
-            "final": protocols.final(rates) if rates else nan,
-            "best": protocols.best(rates) if rates else nan,
-            "infer_ms_median": float(np.median([r["infer_ms_median"] for r in records])),
-            "nfe": model.nfe,
-            "demo_digest": self.demo_digest,
-            "n_params": sum(p.numel() for p in model.parameters()),
-            "wall_s": wall,
-            "device": str(self.device),
-            "where": where(),
-            "finished_at": datetime.now(UTC).isoformat(),
-            "policy_config": to_dict(self.pcfg),
-            "train_config": to_dict(self.cfg),
-        }
 
 
 def train(spec: RunSpec, **kwargs: Any) -> dict[str, Any]:

@@ -4,7 +4,6 @@ configs, canonical JSON, and the stable run_id of a run spec."""
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import json
 import tomllib
@@ -16,6 +15,12 @@ from typing import Any, TypeVar
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
+from mp1bench.checks import check_choice as check_choice  # re-exported: the plugin API
+from mp1bench.checks import check_keys as check_keys
+from mp1bench.checks import check_positive as check_positive
+from mp1bench.checks import check_range as check_range
+from mp1bench.checks import check_type as check_type
+from mp1bench.checks import did_you_mean as did_you_mean
 from mp1bench.errors import UserError
 
 T = TypeVar("T")
@@ -46,58 +51,6 @@ def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str,
         raise UserError(f"{kind} {path} is not valid TOML: {exc}") from exc
     except OSError as exc:
         raise UserError(f"cannot read {kind} {path}: {exc.strerror or exc}") from exc
-
-
-def did_you_mean(kind: str, name: str, known: Iterable[str]) -> str:
-    """Return the one-line message for an unknown `name` of `kind`, suggesting the closest of
-    `known` (every "did you mean" of the project is written here)."""
-    known = sorted(known)
-    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.5)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    listing = ", ".join(known) if known else "(none)"
-    return f"unknown {kind} {name!r}.{hint} Known: {listing}"
-
-
-def check_keys(kind: str, data: Mapping[str, Any], known: Iterable[str]) -> None:
-    """Raise UserError for the first key of `data` that is not in `known` (`kind` names what
-    the keys are, e.g. "key in profile cpu [train]")."""
-    known = set(known)
-    for key in data:
-        if key not in known:
-            raise UserError(did_you_mean(kind, key, known))
-
-
-def check_type(where: str, value: Any, kind: type | tuple[type, ...], what: str) -> None:
-    """Raise UserError unless `value` is an instance of `kind` (`what` describes it)."""
-    if not isinstance(value, kind) or isinstance(value, bool) and bool not in _tuple(kind):
-        raise UserError(f"{where} must be {what}, got {value!r}")
-
-
-def _tuple(kind: type | tuple[type, ...]) -> tuple[type, ...]:
-    return kind if isinstance(kind, tuple) else (kind,)
-
-
-def check_choice(owner: str, name: str, value: Any, choices: Iterable[Any]) -> None:
-    """Raise UserError unless `value` is one of `choices`."""
-    choices = tuple(choices)
-    if value not in choices:
-        raise UserError(f"{owner}.{name}={value!r} is not one of {', '.join(map(str, choices))}")
-
-
-def check_range(
-    owner: str, name: str, value: float, lo: float, hi: float, open_hi: bool = False
-) -> None:
-    """Raise UserError unless lo <= value <= hi (value < hi with `open_hi`)."""
-    if not (lo <= value < hi if open_hi else lo <= value <= hi):
-        raise UserError(
-            f"{owner}.{name}={value!r} must lie in [{lo}, {hi}{')' if open_hi else ']'}"
-        )
-
-
-def check_positive(owner: str, name: str, value: float, strict: bool = True) -> None:
-    """Raise UserError unless value > 0 (value >= 0 when not `strict`)."""
-    if not (value > 0 if strict else value >= 0):
-        raise UserError(f"{owner}.{name}={value!r} must be {'> 0' if strict else '>= 0'}")
 
 
 def parse_overrides(items: Iterable[str]) -> list[tuple[str, str]]:

@@ -37,7 +37,7 @@ def _expansion(args: argparse.Namespace):
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from mp1bench.runner import executors
+    from mp1bench.runner import executors, slurm
     from mp1bench.runner.status import pending
     from mp1bench.store import results_root
 
@@ -61,8 +61,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if not todo:
         return 0
     if args.executor in ("slurm", "submitit-local"):
-        cpus, mem_gb = executors.default_resources(todo)
-        opts = executors.SlurmOptions(
+        cpus, mem_gb = slurm.default_resources(todo)
+        opts = slurm.SlurmOptions(
             partition=args.partition,
             time_min=args.time,
             gpus=args.gpus,
@@ -74,7 +74,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
         folder = results_root(args.results) / "slurm" / exp.name
         cluster = "slurm" if args.executor == "slurm" else "local"
-        handles = executors.submit_slurm(todo, args.results, args.data, folder, opts, cluster)
+        handles = slurm.submit_slurm(todo, args.results, args.data, folder, opts, cluster)
         ids = sorted({str(h.job_id).split("_")[0] for h in handles})
         print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
         if args.wait or cluster == "local":

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from mp1bench.data.store import check_store, read_store, write_store
 from mp1bench.errors import UserError
+from mp1bench.registry import find_task
 
 log = logging.getLogger(__name__)
 
@@ -159,8 +160,6 @@ def generate_demos(
     should be the point count evaluation uses. Raises UserError for an unknown task, a
     corrupt existing store (left untouched), or when fewer than n of 3n + 10 attempts succeed.
     """
-    from mp1bench.registry import find_task
-
     if n < 1 or points < 1:
         raise UserError(f"need n >= 1 and points >= 1, got n={n}, points={points}")
     suite, info = find_task(task)
@@ -228,17 +227,38 @@ def _generate_locked(
             raise UserError(f"demo store {path} is stale ({reason}); import it again")
         log.warning("demo store %s is stale (%s); regenerating it", path, reason)
         _remove_store(path)
+    episodes, kept, steps, tried = _expert_episodes(suite, info, task, n, points, seed, progress)
+    if len(episodes) < n:
+        raise UserError(
+            f"the {task!r} expert succeeded in only {len(episodes)} of {len(tried)} episodes "
+            f"(needed {n}); try a smaller n or another seed"
+        )
+    attrs = {
+        **store_attrs("mp1bench.data.demos", suite, info, points, seed),
+        "seeds": kept,
+        "attempted_seeds": tried,
+        "success": [True] * n,
+        "success_steps": steps,
+        "min_success_steps": MIN_SUCCESS_STEPS,
+        "seed_scheme": "demo seeds 2*(seed*100000+attempt) (even); eval seeds odd",
+    }
+    return write_store(path, episodes, attrs)
 
-    max_attempts = 3 * n + 10
+
+def _expert_episodes(
+    suite: Any, info: Any, task: str, n: int, points: int, seed: int, progress: bool
+) -> tuple[list[dict[str, np.ndarray]], list[int], list[int], list[int]]:
+    """Roll the expert on demo seeds until n episodes are kept or 3n + 10 are tried; return
+    (kept episodes, their seeds, their success-step counts, every seed tried)."""
     env = suite.make_env(task, demo_seed(seed, 0), points)
     expert = suite.expert(task)
     episodes: list[dict[str, np.ndarray]] = []
-    kept_seeds: list[int] = []
-    success_steps: list[int] = []
+    kept: list[int] = []
+    steps: list[int] = []
     tried: list[int] = []
     bar = tqdm(total=n, desc=f"demos {task}", unit="ep", disable=not progress)
     try:
-        for attempt in range(max_attempts):
+        for attempt in range(3 * n + 10):
             if len(episodes) == n:
                 break
             env_seed = demo_seed(seed, attempt)
@@ -246,8 +266,8 @@ def _generate_locked(
             episode, successes, last = record_episode(env, expert, env_seed, info.episode_length)
             if keep_episode(successes, last, info.success_rule):
                 episodes.append(episode)
-                kept_seeds.append(env_seed)
-                success_steps.append(successes)
+                kept.append(env_seed)
+                steps.append(successes)
                 bar.update(1)
             else:
                 log.info(
@@ -261,18 +281,4 @@ def _generate_locked(
     finally:
         bar.close()
         env.close()
-    if len(episodes) < n:
-        raise UserError(
-            f"the {task!r} expert succeeded in only {len(episodes)} of {max_attempts} episodes "
-            f"(needed {n}); try a smaller n or another seed"
-        )
-    attrs = {
-        **store_attrs("mp1bench.data.demos", suite, info, points, seed),
-        "seeds": kept_seeds,
-        "attempted_seeds": tried,
-        "success": [True] * n,
-        "success_steps": success_steps,
-        "min_success_steps": MIN_SUCCESS_STEPS,
-        "seed_scheme": "demo seeds 2*(seed*100000+attempt) (even); eval seeds odd",
-    }
-    return write_store(path, episodes, attrs)
+    return episodes, kept, steps, tried

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 from mp1bench.data.demos import demo_path, store_attrs
 from mp1bench.data.store import write_store
 from mp1bench.errors import UserError
+from mp1bench.registry import find_task
 
 DATA_FILE = Path("data") / "main_data.hdf5"
 _EPISODE = re.compile(r"episode_(\d+)$")
@@ -112,8 +113,6 @@ def import_minari(
     Raises UserError for an unknown task, a task without state import (not Adroit), a missing
     or malformed dataset, a dataset whose actions do not fit the task, or an existing store.
     """
-    from mp1bench.registry import find_task
-
     h5py = _h5py()
     suite, info = find_task(task)
     state_keys = info.extra.get("minari_state_keys")

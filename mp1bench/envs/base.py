@@ -13,6 +13,7 @@ from mp1bench.envs.pointcloud import (
     farthest_point_indices,
     farthest_point_sample,
 )
+from mp1bench.envs.render import DepthCamera
 from mp1bench.errors import UserError
 
 
@@ -117,8 +118,6 @@ class PointCloudEnv:
     def _init_observation(self, info: TaskInfo, num_points: int, model: Any) -> None:
         """Set the task row, point count, episode length and crop box, and open the depth
         camera `info.camera` of `model`."""
-        from mp1bench.envs.render import DepthCamera
-
         self.task_info = info
         self.num_points = int(num_points)
         self.episode_length = int(info.episode_length)

@@ -161,6 +161,39 @@ def latency_table(results_root: Path) -> tuple[pd.DataFrame, str]:
     return pd.DataFrame(out), f"{path.name}: {dev}, batch {rows[0].get('batch', 1)}"
 
 
+def _order_lines(ours: pd.Series) -> list[str]:
+    """Return the summary's lines on how the methods rank here and in the paper."""
+    if not len(ours):
+        return []
+    order = ", ".join(f"{_label(m)} {v:.1f}" for m, v in ours.items())
+    theirs = {m: paper.paper_value("table1", m, "average") for m in ours.index}
+    ranked = sorted((m for m in theirs if theirs[m]), key=lambda m: -theirs[m][0])
+    return [
+        f"- Mean success over the tasks each method has (%): {order}.",
+        "- The paper's order of these methods (37-task average): "
+        + ", ".join(f"{_label(m)} {theirs[m][0]:.1f}" for m in ranked)
+        + f". Here the order is {'the same' if list(ours.index) == ranked else 'different'}"
+        " (over the tasks done so far).",
+    ]
+
+
+def _correlation_lines(corr: dict[str, float]) -> list[str]:
+    """Return the summary's lines on the rank correlations with the paper."""
+    lines = []
+    if "difficulty_rho" in corr:
+        lines.append(
+            f"- Task difficulty: Spearman rho {corr['difficulty_rho']:.2f} between our per-task "
+            f"success and the paper's difficulty group over {int(corr['difficulty_tasks'])} "
+            "Meta-World tasks (negative: the paper's harder groups are harder here too)."
+        )
+    if "ours_vs_paper_rho" in corr:
+        lines.append(
+            f"- Ours against the paper's per column (Adroit tasks, Meta-World groups): Spearman "
+            f"rho {corr['ours_vs_paper_rho']:.2f}."
+        )
+    return lines
+
+
 def summary_lines(
     df: pd.DataFrame, main: pd.DataFrame, reference: str | None, corr: dict[str, float]
 ) -> list[str]:
@@ -182,28 +215,7 @@ def summary_lines(
         if len(main)
         else pd.Series(dtype=float)
     )
-    if len(ours):
-        order = ", ".join(f"{_label(m)} {v:.1f}" for m, v in ours.items())
-        lines.append(f"- Mean success over the tasks each method has (%): {order}.")
-        theirs = {m: paper.paper_value("table1", m, "average") for m in ours.index}
-        ranked = sorted((m for m in theirs if theirs[m]), key=lambda m: -theirs[m][0])
-        lines.append(
-            "- The paper's order of these methods (37-task average): "
-            + ", ".join(f"{_label(m)} {theirs[m][0]:.1f}" for m in ranked)
-            + f". Here the order is {'the same' if list(ours.index) == ranked else 'different'}"
-            " (over the tasks done so far)."
-        )
-    if "difficulty_rho" in corr:
-        lines.append(
-            f"- Task difficulty: Spearman rho {corr['difficulty_rho']:.2f} between our per-task "
-            f"success and the paper's difficulty group over {int(corr['difficulty_tasks'])} "
-            "Meta-World tasks (negative: the paper's harder groups are harder here too)."
-        )
-    if "ours_vs_paper_rho" in corr:
-        lines.append(
-            f"- Ours against the paper's per column (Adroit tasks, Meta-World groups): Spearman "
-            f"rho {corr['ours_vs_paper_rho']:.2f}."
-        )
+    lines += _order_lines(ours) + _correlation_lines(corr)
     one_seed = len(seeds) <= 1
     lines += [
         "- How sure: "

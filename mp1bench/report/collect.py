@@ -8,8 +8,11 @@ from typing import Any
 
 import pandas as pd
 
+from mp1bench import registry
 from mp1bench.errors import UserError
 from mp1bench.report import protocols
+from mp1bench.report.paper import ABSENT_SUITES
+from mp1bench.runner import Job, MissingCell, expand
 from mp1bench.store import RunDir, read_json, read_jsonl
 
 COLUMNS = [
@@ -47,9 +50,6 @@ COLUMNS = [
 def _task_meta(task: str) -> dict[str, Any]:
     """Return suite, difficulty and in_table1 of a task (a Table-1 task of a suite that is not
     installed: from the paper's layout)."""
-    from mp1bench import registry
-    from mp1bench.report.paper import ABSENT_SUITES
-
     for suite in registry.all_suites().values():
         if task in suite.task_names():
             info = suite.task_info(task)
@@ -62,17 +62,6 @@ def _task_meta(task: str) -> dict[str, Any]:
         if task in entry["tasks"]:
             return {"suite": suite, "difficulty": entry["difficulty"], "in_table1": True}
     return {"suite": "unknown", "difficulty": "unknown", "in_table1": False}
-
-
-def _parse_kv(items: tuple[str, ...]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        try:
-            out[key] = float(value) if "." in value else int(value)
-        except ValueError:
-            out[key] = value
-    return out
 
 
 def _empty(**row: Any) -> dict[str, Any]:
@@ -152,25 +141,15 @@ def collect(
     (columns `COLUMNS`); cells whose run is absent, unfinished, failed, whose record is corrupt
     or whose task is not installed have state "missing" and say why. Raises UserError for an
     unknown experiment."""
-    from mp1bench.runner import _task_list, expand, load_experiment
-
-    exp = load_experiment(experiment)
     expansion = expand(experiment, seeds=seeds, profile=profile)
-    groups = {g.get("name", "main"): g for g in exp.get("grid", [])}
-    rows = [_job_row(job, groups, results_root) for job in expansion.jobs]
-    missing = set(expansion.missing_tasks)
-    for gname, group in groups.items():
-        tasks = [t.split(":")[-1] for t in _task_list(group["tasks"])]
-        for task in (t for t in tasks if t in missing):
-            rows += _uninstalled_rows(gname, group, task, seeds, expansion.profile)
+    rows = [_job_row(job, results_root) for job in expansion.jobs]
+    rows += [_missing_row(cell) for cell in expansion.missing]
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def _job_row(job: Any, groups: dict[str, Any], results_root: str | Path | None) -> dict:
+def _job_row(job: Job, results_root: str | Path | None) -> dict:
     """Return the cell of one job of the grid, with what its run's records measured."""
-    variants = groups[job.group].get("variants", [{"name": "default"}])
-    spec_v = next((v for v in variants if v.get("name", "default") == job.variant), {})
-    runtime = _parse_kv(job.runtime)
+    runtime = dict(job.runtime_values)
     row = _empty(
         group=job.group,
         variant=job.variant,
@@ -179,7 +158,7 @@ def _job_row(job: Any, groups: dict[str, Any], results_root: str | Path | None) 
         seed=job.spec.seed,
         run_id=job.spec.run_id,
         runtime=runtime,
-        overrides=dict(spec_v.get("overrides", {})),
+        overrides=dict(job.overrides),
         profile=job.spec.profile,
         epochs=job.spec.train.get("epochs"),
         eval_episodes=job.spec.train.get("eval_episodes"),
@@ -193,26 +172,17 @@ def _job_row(job: Any, groups: dict[str, Any], results_root: str | Path | None) 
     return row
 
 
-def _uninstalled_rows(
-    gname: str, group: dict[str, Any], task: str, seeds: list[int] | None, profile: str
-) -> list[dict]:
-    """Return the missing cells of a group's task whose suite is not installed."""
-    rows = []
-    for variant in group.get("variants", [{"name": "default"}]):
-        for method in group["methods"]:
-            for seed in (s for s in group["seeds"] if not seeds or s in seeds):
-                rows.append(
-                    _empty(
-                        group=gname,
-                        variant=variant.get("name", "default"),
-                        method=method,
-                        task=task,
-                        seed=seed,
-                        detail="task not installed",
-                        overrides=dict(variant.get("overrides", {})),
-                        runtime=dict(variant.get("runtime", {})),
-                        profile=group.get("profile", profile),
-                        **_task_meta(task),
-                    )
-                )
-    return rows
+def _missing_row(cell: MissingCell) -> dict:
+    """Return the missing cell of a grid cell whose suite is not installed."""
+    return _empty(
+        group=cell.group,
+        variant=cell.variant,
+        method=cell.method,
+        task=cell.task,
+        seed=cell.seed,
+        detail="task not installed",
+        overrides=dict(cell.overrides),
+        runtime=dict(cell.runtime_values),
+        profile=cell.profile,
+        **_task_meta(cell.task),
+    )

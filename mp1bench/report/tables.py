@@ -8,6 +8,9 @@ from typing import Any
 
 import pandas as pd
 
+from mp1bench.errors import UserError
+from mp1bench.profiles import load_profile
+
 MISSING = "— missing"
 REDUCED = "reduced profile: not comparable to the paper's numbers"
 
@@ -49,9 +52,6 @@ def caption_of(title: str, prov: dict, extra: str = "") -> str:
 
 def _reduced(profile: str) -> bool:
     """Return whether a profile's numbers are at a reduced scale (unknown profiles are)."""
-    from mp1bench.errors import UserError
-    from mp1bench.profiles import load_profile
-
     try:
         return load_profile(str(profile)).reduced
     except UserError:

@@ -10,8 +10,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mp1bench.config import RunSpec, check_keys, check_type
+from mp1bench import registry
+from mp1bench.config import (
+    RunSpec,
+    TrainConfig,
+    apply_overrides,
+    check_keys,
+    check_type,
+    load_named_toml,
+)
 from mp1bench.errors import UserError
+from mp1bench.profiles import resolve, split_inference_only, split_overrides
+from mp1bench.report.paper import ABSENT_SUITES
 
 log = logging.getLogger(__name__)
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
@@ -19,22 +29,43 @@ EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
 
 @dataclass(frozen=True)
 class Job:
-    """One run of an experiment: the spec, and the grid cell it came from."""
+    """One run of an experiment: the spec, and the grid cell it came from. `runtime` holds
+    the variant's inference-only settings as the `key=value` items a Trainer takes (empty: a
+    training run; else a re-evaluation); `overrides` and `runtime_values` the variant's
+    settings as typed values, as the experiment file gives them."""
 
     spec: RunSpec
     group: str
     variant: str
-    runtime: tuple[str, ...] = ()  # inference-only settings (re-evaluations)
+    runtime: tuple[str, ...] = ()
+    overrides: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    runtime_values: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+
+
+@dataclass(frozen=True)
+class MissingCell:
+    """A grid cell whose task no installed suite provides: reported as missing, never run."""
+
+    group: str
+    variant: str
+    method: str
+    task: str
+    seed: int
+    profile: str
+    overrides: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    runtime_values: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
 
 
 @dataclass
 class Expansion:
-    """The jobs of an experiment, and the grid cells that could not be expanded."""
+    """The jobs of an experiment, and the grid cells that could not be expanded (`missing`,
+    one per cell, and `missing_tasks`, their tasks)."""
 
     name: str
     profile: str
     jobs: list[Job] = field(default_factory=list)
     missing_tasks: list[str] = field(default_factory=list)
+    missing: list[MissingCell] = field(default_factory=list)
 
 
 def experiment_names() -> list[str]:
@@ -44,8 +75,6 @@ def experiment_names() -> list[str]:
 
 def load_experiment(name: str) -> dict[str, Any]:
     """Return the parsed experiment file `name` (built-in name or a path to a TOML file)."""
-    from mp1bench.config import load_named_toml
-
     path, data = load_named_toml("experiment", name, EXPERIMENTS)
     data.setdefault("name", path.stem)
     check_experiment(data)
@@ -87,8 +116,6 @@ def check_experiment(exp: dict[str, Any]) -> None:
 
 def _task_list(items: list[str]) -> list[str]:
     """Expand "@table1" / "@<suite>" macros into task names (installed suites only)."""
-    from mp1bench import registry
-
     out: list[str] = []
     for item in items:
         if item.startswith("@"):
@@ -108,8 +135,6 @@ def _task_list(items: list[str]) -> list[str]:
 def _absent_table1_tasks(installed: list[str]) -> list[str]:
     """Return "!<suite>:<task>" for the Table-1 tasks of every suite that is not installed
     (from the paper's layout, packaged data)."""
-    from mp1bench.report.paper import ABSENT_SUITES
-
     return [
         f"!{suite}:{task}"
         for suite, entry in ABSENT_SUITES.items()
@@ -131,7 +156,6 @@ def expand(
     UserError for an unknown experiment, method, profile, key or value.
     """
     from mp1bench import registry
-    from mp1bench.profiles import resolve
 
     exp = load_experiment(name)
     prof = profile or exp.get("profile", "smoke")
@@ -156,11 +180,44 @@ def expand(
             overrides = [f"{k}={_fmt(v)}" for k, v in variant.get("overrides", {}).items()]
             overrides += [f"{k}={_fmt(v)}" for k, v in group.get("overrides", {}).items()]
             spec, *_ = resolve(method, task_name, seed, group.get("profile", prof), overrides)
-            runtime = tuple(f"{k}={_fmt(v)}" for k, v in variant.get("runtime", {}).items())
+            values = dict(variant.get("runtime", {}))
+            runtime = tuple(f"{k}={_fmt(v)}" for k, v in values.items())
             if runtime:
                 _check_runtime(method, runtime, f"experiment {out.name} grid {gname!r}")
-            out.jobs.append(Job(spec, gname, variant.get("name", "default"), runtime))
+            vname, v_over = variant.get("name", "default"), dict(variant.get("overrides", {}))
+            out.jobs.append(Job(spec, gname, vname, runtime, v_over, values))
+    out.missing = _missing_cells(exp, out, methods, seeds, tasks)
     return out
+
+
+def _missing_cells(
+    exp: dict[str, Any],
+    out: Expansion,
+    methods: list[str] | None,
+    seeds: list[int] | None,
+    tasks: list[str] | None,
+) -> list[MissingCell]:
+    """Return the cells of `out.missing_tasks`, group by group, task by task (filtered alike)."""
+    cells = []
+    for group in exp.get("grid", []):
+        names = [t.split(":")[-1] for t in _task_list(group["tasks"])]
+        for task in (t for t in names if t in out.missing_tasks and (not tasks or t in tasks)):
+            for variant in group.get("variants", [{"name": "default"}]):
+                for method in (m for m in group["methods"] if not methods or m in methods):
+                    for seed in (s for s in group["seeds"] if not seeds or s in seeds):
+                        cells.append(
+                            MissingCell(
+                                group.get("name", "main"),
+                                variant.get("name", "default"),
+                                method,
+                                task,
+                                seed,
+                                group.get("profile", out.profile),
+                                dict(variant.get("overrides", {})),
+                                dict(variant.get("runtime", {})),
+                            )
+                        )
+    return cells
 
 
 @functools.lru_cache(maxsize=1024)
@@ -168,8 +225,6 @@ def _check_runtime(method: str, runtime: tuple[str, ...], where: str) -> None:
     """Raise UserError unless every runtime setting of a variant is an inference-only setting
     of `method` or of training with a valid value (what `--dry-run` checks before any run)."""
     from mp1bench import registry
-    from mp1bench.config import TrainConfig, apply_overrides
-    from mp1bench.profiles import split_inference_only, split_overrides
 
     cls = registry.get_policy_class(method)
     changes_training, _ = split_inference_only(list(runtime), cls)
@@ -188,7 +243,6 @@ def runtime_variants(spec: RunSpec) -> dict[str, tuple[str, ...]]:
     every built-in experiment whose grid holds `spec` at the spec's profile: the variants a run
     evaluates right after training, while its weights are in memory. Raises UserError if two
     experiments give one variant name different settings."""
-
     out: dict[str, tuple[str, ...]] = {}
     for name in experiment_names():
         exp = expand(name, [spec.task], [spec.method], [spec.seed], profile=spec.profile)

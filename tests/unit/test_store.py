@@ -1,86 +1,41 @@
-"""Tests of the zarr demo store: round trip, corrupt stores, and never overwriting."""
+"""Tests of the results store: JSON lines that survive a crash mid-write, and run folders."""
 
 import json
-import shutil
 
-import numpy as np
-import pytest
-import zarr
-
-from mp1bench.data.store import read_store, write_store
-from mp1bench.errors import UserError
+from mp1bench.store import RunDir, append_jsonl, read_jsonl, write_jsonl
 
 
-def episodes(lengths=(3, 5)):
-    rng = np.random.default_rng(0)
-    return [
-        {
-            "point_cloud": rng.normal(size=(t, 6, 3)),
-            "agent_pos": rng.normal(size=(t, 9)),
-            "action": rng.uniform(-1, 1, size=(t, 4)),
-        }
-        for t in lengths
-    ]
+def test_a_torn_last_line_is_skipped_and_repaired_by_the_next_append(tmp_path):
+    path = tmp_path / "evals.jsonl"
+    append_jsonl(path, {"epoch": 0, "success_rate": 0.5})
+    append_jsonl(path, {"epoch": 1, "success_rate": 0.7})
+    with open(path, "ab") as f:  # a crash half way through the third line
+        f.write(b'{"epoch": 2, "succ')
+    assert [r["epoch"] for r in read_jsonl(path)] == [0, 1]
+    append_jsonl(path, {"epoch": 3, "success_rate": 0.9})
+    lines = path.read_bytes().split(b"\n")
+    assert lines[2] == b'{"epoch": 2, "succ' and lines[-1] == b""  # torn line ended, not merged
+    assert [r["epoch"] for r in read_jsonl(path)] == [0, 1, 3]
 
 
-def test_round_trip(tmp_path):
-    eps = episodes()
-    path = write_store(tmp_path / "d.zarr", eps, {"seeds": [4, 6], "crop_min": (0.0, 1.0, 2.0)})
-    store = read_store(path)
-    np.testing.assert_array_equal(store.episode_ends, [3, 8])
-    assert store.episode_ends.dtype == np.int64
-    for key in ("point_cloud", "agent_pos", "action"):
-        assert store.arrays[key].dtype == np.float32
-        np.testing.assert_allclose(store.episode(1)[key], eps[1][key], rtol=1e-6)
-    assert store.attrs["seeds"] == [4, 6] and store.attrs["crop_min"] == [0.0, 1.0, 2.0]
-    root = zarr.open_group(str(path), mode="r")
-    assert root.metadata.zarr_format == 2 and "state" in root["data"]  # DP3's layout
-    assert [p.name for p in tmp_path.iterdir()] == ["d.zarr"]  # no temporary folder left
+def test_write_jsonl_replaces_the_file_and_keeps_nan(tmp_path):
+    path = tmp_path / "train_log.jsonl"
+    append_jsonl(path, {"epoch": 0, "loss": 1.0})
+    write_jsonl(path, [{"epoch": 5, "loss": float("nan")}])
+    (rec,) = read_jsonl(path)
+    assert rec["epoch"] == 5 and rec["loss"] != rec["loss"]
+    assert not list(tmp_path.glob("*.tmp*"))  # the atomic write left no temporary file
+    assert read_jsonl(tmp_path / "absent.jsonl") == []
 
 
-def one_line_error(path) -> str:
-    with pytest.raises(UserError) as err:
-        read_store(path)
-    message = str(err.value)
-    assert "\n" not in message and str(path) in message
-    return message
-
-
-def test_deleted_array_is_reported(tmp_path):
-    path = write_store(tmp_path / "d.zarr", episodes(), {})
-    shutil.rmtree(path / "data" / "action")
-    assert "data/action" in one_line_error(path)
-
-
-def test_missing_chunk_is_truncation(tmp_path):
-    path = write_store(tmp_path / "d.zarr", episodes((150, 100)), {})
-    (path / "data" / "state" / "1.0").unlink()
-    assert "truncated" in one_line_error(path)
-
-
-def test_wrong_episode_ends_are_reported(tmp_path):
-    path = write_store(tmp_path / "d.zarr", episodes(), {})
-    root = zarr.open_group(str(path), mode="r+")
-    root["meta/episode_ends"][...] = np.array([5, 3])
-    assert "episode_ends" in one_line_error(path)
-    root["meta/episode_ends"][...] = np.array([3, 7])
-    assert "episode_ends" in one_line_error(path)
-
-
-def test_object_dtype_is_refused(tmp_path):
-    path = write_store(tmp_path / "d.zarr", episodes(), {})
-    meta_file = path / "data" / "action" / ".zarray"
-    meta = json.loads(meta_file.read_text())
-    meta.update(dtype="|O", filters=[{"id": "pickle", "protocol": 5}])
-    meta_file.write_text(json.dumps(meta))
-    assert "object dtype" in one_line_error(path)
-
-
-def test_missing_store_and_never_overwrite(tmp_path):
-    assert "no demo store" in one_line_error(tmp_path / "absent.zarr")
-    path = write_store(tmp_path / "d.zarr", episodes(), {"v": 1})
-    before = {p: p.stat().st_mtime_ns for p in path.rglob("*")}
-    with pytest.raises(UserError, match="already exists"):
-        write_store(path, episodes((2,)), {"v": 2})
-    assert {p: p.stat().st_mtime_ns for p in path.rglob("*")} == before
-    assert read_store(path).attrs["v"] == 1
+def test_run_dir_keeps_records_apart_from_weights(tmp_path):
+    run = RunDir.of("abc123", tmp_path)
+    assert run.path == tmp_path / "records" / "abc123"
+    assert run.weights == tmp_path / "runs" / "abc123"
+    assert run.final.parent == run.weights and run.ckpt.parent == run.weights
+    for p in (run.summary, run.evals, run.train_log, run.error, run.spec):
+        assert p.parent == run.path
+    assert not run.done
+    run.path.mkdir(parents=True)
+    run.summary.write_text(json.dumps({"run_id": "abc123"}))
+    assert run.done

@@ -10,8 +10,8 @@ from scipy import stats as sps
 
 from mp1bench.report import paper, protocols, stats
 
-# the paper source sits in shared/ beside the repository (skipped where it is absent)
-SEED = Path(__file__).resolve().parents[3] / "shared" / "seeds" / "000_85e9758b5b71d770.txt"
+# the table environments of the paper's LaTeX source (the seed), kept with the tests
+SEED = Path(__file__).resolve().parents[2] / "fixtures" / "paper_tables.tex"
 WEIGHTS = {
     "adroit-hammer": 1,
     "adroit-door": 1,
@@ -86,7 +86,6 @@ def test_paper_average_recomputes_from_cells():
     assert round(sum(cells[c][1] * n for c, n in WEIGHTS.items()) / 37, 1) == 2.1
 
 
-@pytest.mark.skipif(not SEED.exists(), reason="the paper's LaTeX is not here")
 def test_paper_cells_match_the_seed_text():
     text = SEED.read_text()
     assert re.search(r"MP1\s*&\s*-\s*&1\s*&\s*\\textbf\{100\}\$\\pm\$0 & \\textbf\{69\}", text)

@@ -101,7 +101,7 @@ def test_lock_of_a_killed_process_is_not_stale(tmp_path):
 
 def test_slurm_request_checked_against_the_partition():
     from mp1bench.errors import UserError
-    from mp1bench.runner.executors import SlurmOptions, check_request, parse_sinfo
+    from mp1bench.runner.slurm import SlurmOptions, check_request, parse_sinfo
 
     nodes = parse_sinfo(
         "debug*|2|22000|(null)|infinite\ngpu|16|128000|gpu:a100:4(S:0-1)|2-00:00:00\n"

@@ -8,7 +8,7 @@ import pytest
 
 from mp1bench.report import build_report
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 COMMITTED = ROOT / "results" / "table1_cpu"
 
 

@@ -14,6 +14,8 @@ def build_report(
 ) -> Path:
     """Write the report of `experiment` at `profile` (default: the experiment's) and return
     the path of its REPORT.md (see build.py)."""
+    # imported here: `mp1bench.report` stays light for the trainer (protocols), while build
+    # pulls in matplotlib and the whole report
     from mp1bench.report.build import build_report as _build
 
     return _build(experiment, results_root=results_root, out=out, profile=profile, seeds=seeds)

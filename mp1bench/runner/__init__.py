@@ -155,8 +155,6 @@ def expand(
     Tasks that no installed suite provides are listed in `missing_tasks`, not run. Raises
     UserError for an unknown experiment, method, profile, key or value.
     """
-    from mp1bench import registry
-
     exp = load_experiment(name)
     prof = profile or exp.get("profile", "smoke")
     out = Expansion(name=exp["name"], profile=prof)
@@ -224,8 +222,6 @@ def _missing_cells(
 def _check_runtime(method: str, runtime: tuple[str, ...], where: str) -> None:
     """Raise UserError unless every runtime setting of a variant is an inference-only setting
     of `method` or of training with a valid value (what `--dry-run` checks before any run)."""
-    from mp1bench import registry
-
     cls = registry.get_policy_class(method)
     changes_training, _ = split_inference_only(list(runtime), cls)
     if changes_training:

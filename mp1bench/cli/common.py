@@ -32,3 +32,18 @@ def seed(text: str | int) -> int:
     if seed < 0:
         raise UserError(f"seed {seed} must be >= 0")
     return seed
+
+
+def add_roots(p: argparse.ArgumentParser, results: bool = True, data: bool = True) -> None:
+    """Add the --results and --data options (where records and weights, and demos, go)."""
+    if results:
+        p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
+    if data:
+        p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
+
+
+def add_store_options(p: argparse.ArgumentParser, seed_help: str) -> None:
+    """Add --points, --seed and --data: the options that name a demo store."""
+    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
+    p.add_argument("--seed", type=int, default=0, help=seed_help)
+    add_roots(p, results=False)

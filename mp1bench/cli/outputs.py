@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from mp1bench.cli.common import seed, split
+from mp1bench.cli.common import add_roots, seed, split
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
 # answer without importing torch, MuJoCo or the suites (seconds on a laptop).
@@ -53,7 +53,7 @@ def add_report(sub: Any) -> None:
         epilog="Example: mp1bench report table1 --profile cpu --seeds 0 --out results/table1_cpu",
     )
     p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
-    p.add_argument("--results", default=None, help="results root (default ./results)")
+    add_roots(p, data=False)
     p.add_argument("--out", default=None, help="output folder (default <results>/reports/<exp>)")
     p.add_argument("--profile", help="the profile whose runs to report (default: the experiment's)")
     p.add_argument("--seeds", nargs="+", help="only these seeds (e.g. 0 for a first tier)")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mp1bench.cli.common import seed
+from mp1bench.cli.common import add_roots, add_store_options, seed
 from mp1bench.errors import UserError
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
@@ -79,9 +79,7 @@ def add_demos(sub: Any) -> None:
     )
     p.add_argument("task", help="a task of an installed suite")
     p.add_argument("--n", type=int, default=10, help="episodes to keep")
-    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
-    p.add_argument("--seed", type=int, default=0, help="demo base seed (default 0)")
-    p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
+    add_store_options(p, "demo base seed (default 0)")
     p.set_defaults(func=_cmd_demos)
 
 
@@ -95,9 +93,7 @@ def add_import_minari(sub: Any) -> None:
     p.add_argument("task", help="an Adroit task (door, hammer, pen)")
     p.add_argument("dataset_dir", help="the dataset folder (holding data/main_data.hdf5)")
     p.add_argument("--n", type=int, default=None, help="episodes to import (default all)")
-    p.add_argument("--points", type=int, default=512, help="points per cloud (default 512)")
-    p.add_argument("--seed", type=int, default=0, help="demo seed the store is filed under")
-    p.add_argument("--data", default=None, help="data root (default $MP1BENCH_DATA or ./data)")
+    add_store_options(p, "demo seed the store is filed under")
     p.set_defaults(func=_cmd_import_minari)
 
 
@@ -112,8 +108,7 @@ def add_train(sub: Any) -> None:
     p.add_argument("task", help="a task of an installed suite (mp1bench list tasks)")
     p.add_argument("--seed", type=int, default=0, help="training and evaluation seed (default 0)")
     p.add_argument("--profile", default="smoke", help="smoke | cpu | paper | path/to/profile.toml")
-    p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
-    p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
+    add_roots(p)
     p.add_argument(
         "--runtime",
         action="append",

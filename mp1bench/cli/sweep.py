@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mp1bench.cli.common import seed, split
+from mp1bench.cli.common import add_roots, seed, split
 from mp1bench.errors import UserError
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
@@ -146,8 +146,7 @@ def add_sweep_and_status(sub: Any) -> None:
         p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
         p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
         p.add_argument("--profile", help="override the experiment's profile")
-        p.add_argument("--results", default=None, help="results root (default ./results)")
-        p.add_argument("--data", default=None, help="demo root (default ./data)")
+        add_roots(p)
         p.set_defaults(func=func)
         if name == "status":
             continue

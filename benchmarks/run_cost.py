@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -84,15 +85,46 @@ def merge(runs: list[dict]) -> dict:
     return out
 
 
-def interleaved(base: Path, job: dict, reps: int) -> tuple[dict, dict]:
+def interleaved(base: Path, job: dict, base_data: Path, reps: int) -> tuple[dict, dict]:
     """Return (old, new) probe results of `reps` one-rep probes taken old, new, old, new, ...
-    so that a machine whose speed drifts (shared hosts) biases neither version."""
+    so that a machine whose speed drifts (shared hosts) biases neither version; the starting
+    commit reads its demos from `base_data`."""
     one = {**job, "reps": 1}
     old, new = [], []
     for _ in range(reps):
-        old.append(probe(base, one))
+        old.append(probe(base, {**one, "data": str(base_data)}))
         new.append(probe(ROOT, one))
     return merge(old), merge(new)
+
+
+def same_demos(base_data: Path, data: Path, task: str) -> str:
+    """Return "yes" if the starting commit trained on the same demo stores as the new code
+    (equal digests of every store of `task` in both roots), else "no"."""
+    code = (
+        "import sys; from mp1bench.data.store import read_store\n"
+        "print(*(read_store(p).digest() for p in sys.argv[1:]))"
+    )
+    digests = []
+    for root in (base_data, data):
+        stores = sorted(root.glob(f"*/{task}/*.zarr"))
+        out = subprocess.run(
+            [sys.executable, "-c", code, *map(str, stores)],
+            env=env_for(ROOT), capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        digests.append({p.name: d for p, d in zip(stores, out.stdout.split())})
+    old, new = digests
+    return "yes" if all(old.get(k) == v for k, v in new.items()) else "no"
+
+
+def baseline_data(data: Path, task: str, scratch: Path) -> Path:
+    """Return a demo root for the starting commit: a copy of `task`'s demo stores under
+    `data`. A version whose suite or generator version differs finds them stale and
+    regenerates its copy, never the user's stores (which the new code would then regenerate
+    again, run after run)."""
+    out = scratch / "data_baseline"
+    for folder in data.glob(f"*/{task}"):
+        shutil.copytree(folder, out / folder.parent.name / task)
+    return out
 
 
 def whole_run(root: Path, method: str, task: str, data: str) -> float:
@@ -104,7 +136,7 @@ def whole_run(root: Path, method: str, task: str, data: str) -> float:
         return time.perf_counter() - start
 
 
-def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
+def table(old: dict, new: dict, whole: dict, args: argparse.Namespace, same_data: str) -> str:
     lines = [
         f"# Run cost at the cpu profile: {args.baseline} (old) against the working tree (new)",
         "",
@@ -116,13 +148,18 @@ def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
         "|---|---|---|---|---|",
     ]
     for method, modes in new["eval"].items():
-        o = old["eval"][method]["old"]
+        olds = old["eval"][method]
+        # a starting commit before per-episode noise has one mode ("old"); a later one has the
+        # same modes as the new code, each compared with its own counterpart
+        o = olds.get("old", olds.get("sequential"))
         base = args.episodes / np.median(o["seconds"])
         lines.append(f"| {method} | old | {base:.2f} | 1.00 | - |")
         ref = modes["sequential"]["success"]
         for mode, m in modes.items():
             rate = args.episodes / np.median(m["seconds"])
             same = "yes" if m["success"] == ref else "no"
+            if mode in olds and "old" not in olds:
+                same += ", and as old" if m["success"] == olds[mode]["success"] else ", not as old"
             lines.append(f"| {method} | {mode} | {rate:.2f} | {rate / base:.2f} | {same} |")
     lines += [
         "",
@@ -150,6 +187,16 @@ def table(old: dict, new: dict, whole: dict, args: argparse.Namespace) -> str:
         "Epoch losses drift apart after the first step: the new code's fused AdamW rounds "
         "differently (equal to rounding, not bitwise); the first batch's loss and gradient at "
         "the same weights are the comparison that holds the objectives equal.",
+        "",
+        f"Both versions trained on the same demo stores: {same_data}"
+        + (
+            ""
+            if same_data == "yes"
+            else " (the starting commit's suite or demo generator is older:"
+            " it regenerated its own copy, so the loss columns compare different data and only"
+            " the times compare)"
+        )
+        + ".",
     ]
     if whole:
         lines += ["", "| method | whole run old s | new s | new / old |", "|---|---|---|---|"]
@@ -194,17 +241,19 @@ def main() -> None:
                 "reps": args.reps,
                 "train_methods": args.train_methods,
             }
-            old, new = interleaved(base, job, args.reps)
+            base_data = baseline_data(Path(job["data"]), args.task, Path(tmp))
+            old, new = interleaved(base, job, base_data, args.reps)
+            same_data = same_demos(base_data, Path(job["data"]), args.task)
             whole = {}
             if args.whole is not None:
                 for m in args.whole or args.train_methods:
                     whole[m] = (
-                        whole_run(base, m, args.task, job["data"]),
+                        whole_run(base, m, args.task, str(base_data)),
                         whole_run(ROOT, m, args.task, job["data"]),
                     )
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT)
-    text = table(old, new, whole, args)
+    text = table(old, new, whole, args, same_data)
     Path(args.out).write_text(text)
     print(text)
 

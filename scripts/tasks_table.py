@@ -1,10 +1,10 @@
 """Print the README's compact task table from `mp1bench tasks check` JSON outputs: the
 Table-1 tasks with expert success and the fewest points on an object in a 128-point cloud
 (reset / mid), before the crop mends, after the first (table top and rims) and, where made,
-after the second (upper arm above z = 0.45).
+after each later one (the second: upper arm above z = 0.45; the third: new experts).
 
     python scripts/tasks_table.py results/tasks_check_before.json results/tasks_check.json \
-        results/tasks_check_zcap.json
+        results/tasks_check_zcap.json results/tasks_check_experts.json
 """
 
 from __future__ import annotations
@@ -25,22 +25,24 @@ def _points(t: dict | None) -> str:
     return f"{mp.get('reset_128', '-')} / {mp.get('mid_128', '-')}"
 
 
-def main(before_path: str, after_path: str, second_path: str | None = None) -> None:
+def main(before_path: str, after_path: str, *later_paths: str) -> None:
     before, after = _rows(before_path), _rows(after_path)
-    second = _rows(second_path) if second_path else {}
-    print("| task | expert success | object points of 128, reset / mid: before | after mend 1 "
-          "| after mend 2 | flag now |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+    later = [_rows(path) for path in later_paths]  # each mend after the first, in order
+    mends = "".join(f" | after mend {k + 2}" for k in range(len(later)))
+    print(f"| task | expert success | object points of 128, reset / mid: before | after mend 1"
+          f"{mends} | flag now |")  # fmt: skip
+    print("|---" * (5 + len(later)) + "|")
     for name, t in after.items():
         if not t["in_table1"]:
             continue
-        now = second.get(name, t)
+        now = next((rows[name] for rows in reversed(later) if name in rows), t)
         flag = "; ".join(now["flags"]) or "ok"
+        cells = "".join(f" | {_points(rows.get(name))}" for rows in later)
         print(
             f"| {name} | {now['successes']}/{now['episodes']} | {_points(before.get(name))} | "
-            f"{_points(t)} | {_points(second.get(name))} | {flag} |"
+            f"{_points(t)}{cells} | {flag} |"
         )
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:4])
+    main(*sys.argv[1:])

@@ -124,16 +124,23 @@ class MetaWorldPointCloudEnv(PointCloudEnv):
 
 
 class MetaWorldExpert:
-    """Metaworld's scripted policy for one task, acting on the env's raw 39-d state."""
+    """A scripted policy for one task, acting on the env's raw 39-d state: the catalogue's
+    `expert` (tasks/metaworld_experts.py) where it names one, else metaworld's own."""
 
-    def __init__(self, task: str) -> None:
+    def __init__(self, task: str, name: str | None = None) -> None:
         from metaworld.policies import ENV_POLICY_MAP
 
+        from tasks.metaworld_experts import EXPERTS
+
         self.task = task
-        self.policy = ENV_POLICY_MAP[f"{task}-v3"]()
+        if name is not None and name not in EXPERTS:
+            raise UserError(unknown_name_message(f"{task} expert", name, list(EXPERTS)))
+        self.policy = EXPERTS[name]() if name else ENV_POLICY_MAP[f"{task}-v3"]()
 
     def __call__(self, env: Any, obs: dict[str, np.ndarray]) -> np.ndarray:
         """Return the (4,) float32 action for `env.last_state` (obs is unused)."""
+        if env.steps == 0 and hasattr(self.policy, "reset"):  # a stateful expert's new episode
+            self.policy.reset()
         # a copy: some policies (e.g. door-open) edit the observation they are given in place
         action = self.policy.get_action(np.array(env.last_state, dtype=np.float64))
         return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
@@ -163,9 +170,8 @@ class MetaWorldSuite:
         return MetaWorldPointCloudEnv(self.task_info(task), seed, num_points)
 
     def expert(self, task: str) -> MetaWorldExpert:
-        """Return metaworld's scripted expert for `task` (raises UserError if unknown)."""
-        self.task_info(task)
-        return MetaWorldExpert(task)
+        """Return the scripted expert of `task` (raises UserError if unknown)."""
+        return MetaWorldExpert(task, self.task_info(task).extra.get("expert"))
 
 
 SUITE = MetaWorldSuite()

@@ -113,3 +113,31 @@ def test_early_stop_and_skipped_renders_keep_the_experts_outcomes():
         env.close()
     assert fast.success == full.success == [True] * 3
     assert fast.success_step == full.success_step and max(fast.steps) < 200 == min(full.steps)
+
+
+def _expert_success(task: str, expert, seed: int) -> bool:
+    env = SUITE.make_env(task, seed=0, num_points=64)
+    try:
+        obs, _ = env.reset(seed=seed)
+        for _ in range(env.episode_length):
+            _, _, _, truncated, info = env.step(expert(env, obs), observe=False)
+            if info["success"] or truncated:
+                return info["success"]
+    finally:
+        env.close()
+    return False
+
+
+@pytest.mark.parametrize(
+    ("task", "seed"),
+    [("stick-pull", demos.demo_seed(0, 0)), ("disassemble", demos.demo_seed(0, 13))],
+)
+def test_catalogue_experts_succeed_where_metaworlds_policy_misses(task, seed):
+    from tasks.metaworld import MetaWorldExpert
+
+    name = SUITE.task_info(task).extra["expert"]
+    assert not _expert_success(task, MetaWorldExpert(task), seed)  # metaworld's own misses
+    assert _expert_success(task, SUITE.expert(task), seed)  # the catalogue's succeeds
+    assert SUITE.expert(task).policy.__class__ is MetaWorldExpert(task, name).policy.__class__
+    with pytest.raises(UserError, match="stick-pull-handle-to-goal"):
+        MetaWorldExpert(task, "stick-pull-handle")

@@ -54,6 +54,7 @@ def env_for(root: Path) -> dict[str, str]:
         "PYTHONPATH": str(root),
         "OMP_NUM_THREADS": "1",
         "MKL_NUM_THREADS": "1",
+        "LP_NUM_THREADS": "1",  # llvmpipe renders on one thread in both (the protocol's one)
         "TQDM_DISABLE": "1",
     }
 
@@ -136,31 +137,9 @@ def whole_run(root: Path, method: str, task: str, data: str) -> float:
         return time.perf_counter() - start
 
 
-def table(old: dict, new: dict, whole: dict, args: argparse.Namespace, same_data: str) -> str:
-    lines = [
-        f"# Run cost at the cpu profile: {args.baseline} (old) against the working tree (new)",
-        "",
-        f"One thread, one measurement at a time, old and new interleaved, median of {args.reps}; "
-        f"task {args.task}, "
-        f"{args.episodes} evaluation episodes on the same EMA weights and seeds.",
-        "",
-        "| method | evaluation | episodes / s | x old | same success as new sequential |",
-        "|---|---|---|---|---|",
-    ]
-    for method, modes in new["eval"].items():
-        olds = old["eval"][method]
-        # a starting commit before per-episode noise has one mode ("old"); a later one has the
-        # same modes as the new code, each compared with its own counterpart
-        o = olds.get("old", olds.get("sequential"))
-        base = args.episodes / np.median(o["seconds"])
-        lines.append(f"| {method} | old | {base:.2f} | 1.00 | - |")
-        ref = modes["sequential"]["success"]
-        for mode, m in modes.items():
-            rate = args.episodes / np.median(m["seconds"])
-            same = "yes" if m["success"] == ref else "no"
-            if mode in olds and "old" not in olds:
-                same += ", and as old" if m["success"] == olds[mode]["success"] else ", not as old"
-            lines.append(f"| {method} | {mode} | {rate:.2f} | {rate / base:.2f} | {same} |")
+def train_lines(old: dict, new: dict, same_data: str) -> list[str]:
+    """Return the training table's lines (seconds per epoch and the loss checks)."""
+    lines: list[str] = []
     lines += [
         "",
         "| method | old s / epoch | new s / epoch | new / old | steps / epoch | first-batch loss"
@@ -198,6 +177,36 @@ def table(old: dict, new: dict, whole: dict, args: argparse.Namespace, same_data
         )
         + ".",
     ]
+    return lines
+
+
+def table(old: dict, new: dict, whole: dict, args: argparse.Namespace, same_data: str) -> str:
+    lines = [
+        f"# Run cost at the cpu profile: {args.baseline} (old) against the working tree (new)",
+        "",
+        f"One thread, one measurement at a time, old and new interleaved, median of {args.reps}; "
+        f"task {args.task}, "
+        f"{args.episodes} evaluation episodes on the same EMA weights and seeds.",
+        "",
+        "| method | evaluation | episodes / s | x old | same success as new sequential |",
+        "|---|---|---|---|---|",
+    ]
+    for method, modes in new["eval"].items():
+        olds = old["eval"][method]
+        # a starting commit before per-episode noise has one mode ("old"); a later one has the
+        # same modes as the new code, each compared with its own counterpart
+        o = olds.get("old", olds.get("sequential"))
+        base = args.episodes / np.median(o["seconds"])
+        lines.append(f"| {method} | old | {base:.2f} | 1.00 | - |")
+        ref = modes["sequential"]["success"]
+        for mode, m in modes.items():
+            rate = args.episodes / np.median(m["seconds"])
+            same = "yes" if m["success"] == ref else "no"
+            if mode in olds and "old" not in olds:
+                same += ", and as old" if m["success"] == olds[mode]["success"] else ", not as old"
+            lines.append(f"| {method} | {mode} | {rate:.2f} | {rate / base:.2f} | {same} |")
+    if new["train"]:
+        lines += train_lines(old, new, same_data)
     if whole:
         lines += ["", "| method | whole run old s | new s | new / old |", "|---|---|---|---|"]
         for method, (a, b) in whole.items():
@@ -210,7 +219,7 @@ def main() -> None:
     ap.add_argument("--baseline", required=True, help="the starting commit (any git revision)")
     ap.add_argument("--weights", default="results", help="results folder with finished runs")
     ap.add_argument("--eval-methods", nargs="+", default=["mp1", "dp3"])
-    ap.add_argument("--train-methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--train-methods", nargs="*", default=list(METHODS))
     ap.add_argument("--task", default="door-open")
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--reps", type=int, default=3)

@@ -155,7 +155,7 @@ class PointCloudEnv:
     def _observe(self) -> dict[str, np.ndarray]:
         data = self._sim_data()
         camera = self._camera
-        depth = camera.render(data)
+        depth = camera.render(data, box=(self.crop_min, self.crop_max))
         pos, mat = camera.pose(data)
         points = depth_to_points(depth, camera.fovy, pos, mat)
         points = points[self._keep(points)]
@@ -174,8 +174,13 @@ class PointCloudEnv:
     def _keep(self, points: np.ndarray) -> np.ndarray:
         """Return the mask of the points inside the crop box and outside every `crop_out` box."""
         keep = crop_mask(points, self.crop_min, self.crop_max)
-        for lo, hi in self.crop_out:
-            keep &= ~crop_mask(points, lo, hi)
+        if self.crop_out:  # tested on the rows inside the box only: a quarter of the image
+            inside = np.flatnonzero(keep)
+            kept = points[inside]
+            cut = np.zeros(len(inside), dtype=bool)
+            for lo, hi in self.crop_out:
+                cut |= crop_mask(kept, lo, hi)
+            keep[inside[cut]] = False
         return keep
 
     def labelled_clouds(self, sizes: tuple[int, ...]) -> dict[int, tuple[np.ndarray, np.ndarray]]:

@@ -76,6 +76,31 @@ def import_mujoco() -> Any:
     return mujoco
 
 
+_HIDDEN_GROUP = 5  # a geom group the default scene options do not draw
+
+
+def geoms_outside(model: Any, data: Any, cam_id: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Return the ids of the geoms that cannot change which points of the camera's depth image
+    fall inside the box [lo, hi], nor where: those whose world bounding box lies wholly
+    beyond one face plane of the box while the camera is on the box's side of that plane.
+
+    Why: along a ray from the camera the distance past a plane grows linearly, so once a ray
+    has crossed to the far side of the plane at such a geom, every surface behind the geom
+    (and the far plane) is on the far side too, outside the box. Leaving the geom out changes
+    only the pixels where it was in front, and those pixels' points stay outside the box.
+    Horizontal planes (a floor) count by their height; other planes are always kept."""
+    mujoco = import_mujoco()
+    rot = data.geom_xmat.reshape(-1, 3, 3)
+    centre = data.geom_xpos + np.einsum("gij,gj->gi", rot, model.geom_aabb[:, :3])
+    half = np.einsum("gij,gj->gi", np.abs(rot), model.geom_aabb[:, 3:])
+    plane = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    flat = plane & (np.abs(rot[:, 2, 2]) == 1.0)  # a horizontal plane: only its height counts
+    centre[flat], half[flat] = data.geom_xpos[flat], (np.inf, np.inf, 0.0)
+    cam = data.cam_xpos[cam_id]
+    beyond = ((centre + half < lo) & (cam >= lo)) | ((centre - half > hi) & (cam <= hi))
+    return np.flatnonzero(beyond.any(axis=1) & (~plane | flat))
+
+
 class DepthCamera:
     """Render metric depth from one named camera of a MuJoCo model and expose its pose."""
 
@@ -116,9 +141,22 @@ class DepthCamera:
             model.vis.quality.offsamples = before
         self._renderer.enable_depth_rendering()
 
-    def render(self, data: Any) -> np.ndarray:
-        """Return the (H, W) float32 metric depth image of the current state of `data`."""
-        self._renderer.update_scene(data, camera=self.cam_id)
+    def render(self, data: Any, box: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Return the (H, W) float32 metric depth image of the current state of `data`.
+
+        With `box` (lo, hi), the geoms `geoms_outside` finds are left out of the render: the
+        image then differs only at pixels whose points lie outside the box, so the points
+        inside it are the same, bit for bit, and the render is cheaper."""
+        hidden = geoms_outside(self.model, data, self.cam_id, *box) if box is not None else []
+        if len(hidden):
+            groups = self.model.geom_group[hidden].copy()
+            self.model.geom_group[hidden] = _HIDDEN_GROUP
+            try:
+                self._renderer.update_scene(data, camera=self.cam_id)
+            finally:
+                self.model.geom_group[hidden] = groups
+        else:
+            self._renderer.update_scene(data, camera=self.cam_id)
         return np.asarray(self._renderer.render(), dtype=np.float32)
 
     def rgb(self, data: Any) -> np.ndarray:

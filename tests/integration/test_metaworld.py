@@ -97,6 +97,34 @@ def test_single_sample_depth_equals_the_multisampled_default():
             env.close()
 
 
+def test_culled_render_keeps_every_point_of_the_crop_box():
+    """Leaving out the geoms beyond a face of the crop box (the pedestal, the table, the
+    floor) renders a cheaper image with the same points inside the box, bit for bit."""
+    from mp1bench.envs.pointcloud import depth_to_points
+    from mp1bench.envs.render import geoms_outside
+
+    for task in ("door-open", "stick-pull"):
+        env = SUITE.make_env(task, seed=3, num_points=128)
+        expert, cam, data = SUITE.expert(task), env._camera, env.unwrapped_mw.data
+        box = (env.crop_min, env.crop_max)
+        try:
+            obs, _ = env.reset(seed=3)
+            for _ in range(30):
+                assert len(geoms_outside(cam.model, data, cam.cam_id, *box)) >= 10
+                full, culled = cam.render(data), cam.render(data, box=box)
+                assert (full != culled).any()  # the left-out geoms were in view
+                pose = cam.pose(data)
+                a, b = (
+                    depth_to_points(full, cam.fovy, *pose),
+                    depth_to_points(culled, cam.fovy, *pose),
+                )
+                np.testing.assert_array_equal(a[env._keep(a)], b[env._keep(b)])
+                np.testing.assert_array_equal(env._keep(a), env._keep(b))
+                obs, *_ = env.step(expert(env, obs))
+        finally:
+            env.close()
+
+
 @pytest.mark.slow
 def test_early_stop_and_skipped_renders_keep_the_experts_outcomes():
     from mp1bench.data.demos import eval_seed

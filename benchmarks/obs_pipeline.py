@@ -69,7 +69,8 @@ def main() -> None:
         c = frame_costs(args.task, points, args.frames)
         print(
             f"{points:>6} {c['full_render']:11.2f} {c['render']:7.2f} {c['backproject']:8.2f} "
-            f"{c['crop']:6.2f} {c['fps']:6.2f} {c['total']:7.2f}   (from {int(c['cropped_points'])} cropped points)"
+            f"{c['crop']:6.2f} {c['fps']:6.2f} {c['total']:7.2f}   "
+            f"(from {int(c['cropped_points'])} cropped points)"
         )
     print(f"demo generation, 512 points, {args.episodes} episodes of 200 steps (s per episode)")
     for task in args.demo_tasks:

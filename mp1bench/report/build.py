@@ -86,8 +86,9 @@ def build_report(
     tasks = agg.per_task(df)
     (out_dir / "tables").mkdir(parents=True, exist_ok=True)
     tasks.to_csv(out_dir / "tables" / "cells.csv", index=False)
-    points, corr = bp.ours_vs_paper(dedup(main_tasks(tasks)))
-    lines = _header_lines(exp, df, tasks, corr)
+    main = dedup(main_tasks(tasks))
+    points, corr = bp.ours_vs_paper(main)
+    lines = _header_lines(exp, df, main, corr)
     lines += _table_lines(df, tasks, root, exp.get("reference"), out_dir / "tables")
     lines += _figure_lines(df, tasks, points, corr, out_dir / "figures")
     lines += _video_lines(df, out_dir)
@@ -97,10 +98,10 @@ def build_report(
     return report
 
 
-def _header_lines(exp: dict[str, Any], df: pd.DataFrame, tasks: pd.DataFrame, corr: dict) -> list:
-    """Return REPORT.md's title, provenance, summary and the notes on its statistics."""
+def _header_lines(exp: dict[str, Any], df: pd.DataFrame, main: pd.DataFrame, corr: dict) -> list:
+    """Return REPORT.md's title, provenance, summary and the notes on its statistics (`main`:
+    the per-task rows of the main grid, one per cell)."""
     name = exp["name"]
-    main = dedup(main_tasks(tasks))
     lines = [f"# Report: {name}", "", tb.caption_of(f"Experiment {name}", agg.provenance(df)), ""]
     lines += bp.summary_lines(df, main, exp.get("reference"), corr)
     lines += [f"- note: {n}" for n in exp.get("notes", [])]

@@ -161,15 +161,26 @@ def latency_table(results_root: Path) -> tuple[pd.DataFrame, str]:
     return pd.DataFrame(out), f"{path.name}: {dev}, batch {rows[0].get('batch', 1)}"
 
 
-def _order_lines(ours: pd.Series) -> list[str]:
-    """Return the summary's lines on how the methods rank here and in the paper."""
-    if not len(ours):
+def _order_lines(main: pd.DataFrame) -> list[str]:
+    """Return the summary's lines on how the methods rank here (over the tasks every method
+    has, so that no method's mean holds tasks another's lacks) and in the paper."""
+    have = main[main.n_done > 0]
+    if not len(have):
         return []
+    tasks = have.groupby("method")["task"].agg(set)
+    common = set.intersection(*tasks)
+    ours = (
+        have[have.task.isin(common)].groupby("method")["mean"].mean().sort_values(ascending=False)
+    )
+    extra = len(set.union(*tasks) - common)
+    left_out = f"; {extra} tasks that not every method has yet are left out" if extra else ""
+    if not len(ours):
+        return [f"- No task has a number for every method yet{left_out}."]
     order = ", ".join(f"{_label(m)} {v:.1f}" for m, v in ours.items())
     theirs = {m: paper.paper_value("table1", m, "average") for m in ours.index}
     ranked = sorted((m for m in theirs if theirs[m]), key=lambda m: -theirs[m][0])
     return [
-        f"- Mean success over the tasks each method has (%): {order}.",
+        f"- Mean success over the {len(common)} tasks every method has (%): {order}{left_out}.",
         "- The paper's order of these methods (37-task average): "
         + ", ".join(f"{_label(m)} {theirs[m][0]:.1f}" for m in ranked)
         + f". Here the order is {'the same' if list(ours.index) == ranked else 'different'}"
@@ -210,12 +221,7 @@ def summary_lines(
         f"{', '.join(map(str, eps)) or '-'} episodes per evaluation); "
         f"{int((main.n_done > 0).sum())} (method, task) cells have a number.",
     ]
-    ours = (
-        main[main.n_done > 0].groupby("method")["mean"].mean().sort_values(ascending=False)
-        if len(main)
-        else pd.Series(dtype=float)
-    )
-    lines += _order_lines(ours) + _correlation_lines(corr)
+    lines += _order_lines(main) + _correlation_lines(corr)
     one_seed = len(seeds) <= 1
     lines += [
         "- How sure: "

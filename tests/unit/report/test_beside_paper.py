@@ -1,0 +1,24 @@
+"""The report summary's ranking of the methods."""
+
+import pandas as pd
+
+from mp1bench.report.beside_paper import _order_lines
+
+
+def test_methods_are_ranked_over_the_tasks_every_method_has():
+    main = pd.DataFrame(
+        [
+            ("mp1", "door-open", 90.0),
+            ("mp1", "reach", 10.0),  # only MP1 has reach: left out of the comparison
+            ("dp3", "door-open", 80.0),
+            ("dp3", "button-press", 50.0),  # only DP3 has button-press
+        ],
+        columns=["method", "task", "mean"],
+    ).assign(n_done=1)
+    first = _order_lines(main)[0]
+    # over all of each method's tasks DP3 (65) would lead MP1 (50); on door-open MP1 leads
+    assert "over the 1 tasks every method has" in first
+    assert first.index("MP1 90.0") < first.index("DP3 80.0")
+    assert "2 tasks that not every method has yet are left out" in first
+    none_shared = main[main.task != "door-open"]
+    assert _order_lines(none_shared)[0].startswith("- No task has a number for every method")

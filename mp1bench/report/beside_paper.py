@@ -173,7 +173,12 @@ def _order_lines(main: pd.DataFrame) -> list[str]:
         have[have.task.isin(common)].groupby("method")["mean"].mean().sort_values(ascending=False)
     )
     extra = len(set.union(*tasks) - common)
-    left_out = f"; {extra} tasks that not every method has yet are left out" if extra else ""
+    left_out = (
+        f"; {extra} task{'s' if extra > 1 else ''} that not every method has yet "
+        f"{'are' if extra > 1 else 'is'} left out"
+        if extra
+        else ""
+    )
     if not len(ours):
         return [f"- No task has a number for every method yet{left_out}."]
     order = ", ".join(f"{_label(m)} {v:.1f}" for m, v in ours.items())

@@ -5,6 +5,9 @@
 #
 #   scripts/campaign.sh [PROFILE] [SEEDS] [JOBS]     e.g. scripts/campaign.sh cpu 0 1
 #
+# REVERSE=1 walks the same tasks from the other end: a second worker on a second core (run
+# locks keep the two from ever running the same run; they meet in the middle).
+#
 # MP1BENCH_RESULTS / MP1BENCH_DATA choose where records, weights and demos go (default
 # ./results and ./data). Records land in <results>/records/ (commit them), weights in
 # <results>/runs/ (never committed).
@@ -19,7 +22,7 @@ from mp1bench import registry
 order = {'easy': 0, 'medium': 1, 'hard': 2, 'very_hard': 3, 'adroit': 4}
 rows = [s.task_info(t) for s in registry.all_suites().values() for t in s.task_names()]
 rows = sorted((r for r in rows if r.in_table1), key=lambda r: (order.get(r.difficulty, 9), r.name))
-print(' '.join(r.name for r in rows))")
+print(' '.join(r.name for r in (rows[::-1] if '${REVERSE:-0}' == '1' else rows)))")
 for task in $TASKS; do
   echo "== $(date -u +%FT%TZ) $task"
   "$PY" -m mp1bench sweep table1 --profile "$PROFILE" --seeds "$SEEDS" --tasks "$task" \

@@ -139,8 +139,7 @@ def whole_run(root: Path, method: str, task: str, data: str) -> float:
 
 def train_lines(old: dict, new: dict, same_data: str) -> list[str]:
     """Return the training table's lines (seconds per epoch and the loss checks)."""
-    lines: list[str] = []
-    lines += [
+    lines = [
         "",
         "| method | old s / epoch | new s / epoch | new / old | steps / epoch | first-batch loss"
         " and gradient norm, relative difference | epoch losses, largest difference |",

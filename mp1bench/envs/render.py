@@ -148,15 +148,12 @@ class DepthCamera:
         image then differs only at pixels whose points lie outside the box, so the points
         inside it are the same, bit for bit, and the render is cheaper."""
         hidden = geoms_outside(self.model, data, self.cam_id, *box) if box is not None else []
-        if len(hidden):
-            groups = self.model.geom_group[hidden].copy()
-            self.model.geom_group[hidden] = _HIDDEN_GROUP
-            try:
-                self._renderer.update_scene(data, camera=self.cam_id)
-            finally:
-                self.model.geom_group[hidden] = groups
-        else:
+        groups = self.model.geom_group[hidden].copy()
+        self.model.geom_group[hidden] = _HIDDEN_GROUP
+        try:
             self._renderer.update_scene(data, camera=self.cam_id)
+        finally:
+            self.model.geom_group[hidden] = groups
         return np.asarray(self._renderer.render(), dtype=np.float32)
 
     def rgb(self, data: Any) -> np.ndarray:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import fcntl
 import logging
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
@@ -145,6 +145,10 @@ def keep_episode(successes: int, last_success: bool, success_rule: str) -> bool:
     return successes >= MIN_SUCCESS_STEPS and (success_rule != "final" or last_success)
 
 
+class DemosStopped(RuntimeError):
+    """A signal asked demo generation to stop; it stopped between episodes, wrote nothing."""
+
+
 def generate_demos(
     task: str,
     n: int,
@@ -152,13 +156,15 @@ def generate_demos(
     seed: int,
     root: str | Path | None = None,
     progress: bool = True,
+    stop: Mapping[str, Any] | None = None,
 ) -> Path:
     """Return the path of a store of `n` successful expert episodes of `task`, generating it
     if absent (an existing complete store is reused as is).
 
     Writes <root>/<suite>/<task>/n{n}_p{points}_s{seed}.zarr (see `demo_path`); `points`
     should be the point count evaluation uses. Raises UserError for an unknown task, a
-    corrupt existing store (left untouched), or when fewer than n of 3n + 10 attempts succeed.
+    corrupt existing store (left untouched), or when fewer than n of 3n + 10 attempts succeed;
+    DemosStopped when `stop` (`host.stop_signals`'s flag) is set before an episode.
     """
     if n < 1 or points < 1:
         raise UserError(f"need n >= 1 and points >= 1, got n={n}, points={points}")
@@ -176,7 +182,7 @@ def generate_demos(
             raise UserError(f"demo store {path} is stale and {path.parent} is read-only") from exc
         return path
     try:
-        return _generate_locked(suite, info, task, path, n, points, seed, progress)
+        return _generate_locked(suite, info, task, path, n, points, seed, progress, stop)
     finally:
         lock.__exit__(None, None, None)
 
@@ -215,7 +221,15 @@ def _reusable(suite: Any, info: Any, path: Path, n: int, points: int) -> str | N
 
 
 def _generate_locked(
-    suite: Any, info: Any, task: str, path: Path, n: int, points: int, seed: int, progress: bool
+    suite: Any,
+    info: Any,
+    task: str,
+    path: Path,
+    n: int,
+    points: int,
+    seed: int,
+    progress: bool,
+    stop: Mapping[str, Any] | None,
 ) -> Path:
     if path.exists():
         reason = _reusable(suite, info, path, n, points)
@@ -227,7 +241,9 @@ def _generate_locked(
             raise UserError(f"demo store {path} is stale ({reason}); import it again")
         log.warning("demo store %s is stale (%s); regenerating it", path, reason)
         _remove_store(path)
-    episodes, kept, steps, tried = _expert_episodes(suite, info, task, n, points, seed, progress)
+    episodes, kept, steps, tried = _expert_episodes(
+        suite, info, task, n, points, seed, progress, stop
+    )
     if len(episodes) < n:
         raise UserError(
             f"the {task!r} expert succeeded in only {len(episodes)} of {len(tried)} episodes "
@@ -246,10 +262,18 @@ def _generate_locked(
 
 
 def _expert_episodes(
-    suite: Any, info: Any, task: str, n: int, points: int, seed: int, progress: bool
+    suite: Any,
+    info: Any,
+    task: str,
+    n: int,
+    points: int,
+    seed: int,
+    progress: bool,
+    stop: Mapping[str, Any] | None = None,
 ) -> tuple[list[dict[str, np.ndarray]], list[int], list[int], list[int]]:
     """Roll the expert on demo seeds until n episodes are kept or 3n + 10 are tried; return
-    (kept episodes, their seeds, their success-step counts, every seed tried)."""
+    (kept episodes, their seeds, their success-step counts, every seed tried). Raises
+    DemosStopped when `stop` is set before an episode."""
     env = suite.make_env(task, demo_seed(seed, 0), points)
     expert = suite.expert(task)
     episodes: list[dict[str, np.ndarray]] = []
@@ -261,6 +285,8 @@ def _expert_episodes(
         for attempt in range(3 * n + 10):
             if len(episodes) == n:
                 break
+            if stop:
+                raise DemosStopped(f"signal {stop.get('signal')} during {task}'s demos")
             env_seed = demo_seed(seed, attempt)
             tried.append(env_seed)
             episode, successes, last = record_episode(env, expert, env_seed, info.episode_length)

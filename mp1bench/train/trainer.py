@@ -7,7 +7,7 @@ import logging
 import math
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 
 from mp1bench import registry
 from mp1bench.config import RunSpec, to_dict
-from mp1bench.data.demos import generate_demos
+from mp1bench.data.demos import DemosStopped, generate_demos
 from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
 from mp1bench.errors import UserError
@@ -130,16 +130,17 @@ class Trainer:
             return
         write_json(self.run.spec, {"run_id": self.spec.run_id, "spec": spec})
 
-    def _setup(self) -> Any:
+    def _setup(self, stop: Mapping[str, Any] | None = None) -> Any:
         """Return the policy at its seeded initial weights, its normaliser fit; set
-        `evaluator`, `dataset` and `demo_digest` (generating the demos if needed)."""
+        `evaluator`, `dataset` and `demo_digest` (generating the demos if needed; a set
+        `stop` flag stops that between episodes with DemosStopped)."""
         cfg, spec = self.cfg, self.spec
         if cfg.num_threads > 0:
             torch.set_num_threads(cfg.num_threads)
         self.evaluator = RunEvaluator(spec, cfg, self.device, self.run.path, self.progress)
         info = self.evaluator.info
         store_path = generate_demos(
-            spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress
+            spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress, stop
         )
         store = read_store(store_path)
         check_store(store, cfg.num_points, info.agent_pos_dim, info.action_dim)
@@ -167,7 +168,16 @@ class Trainer:
     def _train(self) -> dict[str, Any]:
         """Train every epoch not yet trained: epoch, evaluate if due, checkpoint, stop."""
         cfg, spec = self.cfg, self.spec
-        loop = self._start_loop()
+        with stop_signals() as stop:  # a signal while demos are generated stops them at once
+            try:
+                loop = self._start_loop(stop)
+            except DemosStopped:
+                loop = None
+        if stop:  # before the first epoch: nothing trained, nothing to checkpoint
+            if loop is not None:
+                loop.logger.close()
+            raise Preempted(f"signal {stop['signal']} before the first epoch; nothing to save")
+        assert loop is not None
         bar = tqdm(
             range(loop.start, cfg.epochs + 1),
             desc=f"{spec.method} {spec.task} s{spec.seed}",
@@ -192,11 +202,11 @@ class Trainer:
             close(loop.envs)
         return self._finish(loop.ema.model, loop.step, loop.wall())
 
-    def _start_loop(self) -> Loop:
+    def _start_loop(self, stop: Mapping[str, Any] | None = None) -> Loop:
         """Return the loop at its start: fresh, or resumed from the run's checkpoint (its
         weights, optimiser, schedule, EMA and random states; the logs cut back to it)."""
         cfg, spec = self.cfg, self.spec
-        policy = self._setup()
+        policy = self._setup(stop)
         opt = make_optimizer(policy, cfg)
         sched = make_schedule(opt, cfg, math.ceil(len(self.dataset) / cfg.batch_size))
         ema = EMA(policy, cfg.ema_power, cfg.ema_max)

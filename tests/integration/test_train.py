@@ -130,3 +130,25 @@ def test_unknown_task_one_line(capsys):
     assert main(["train", "mp1", "door-opn"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Did you mean 'door-open'" in err
+
+
+def test_sigterm_during_demo_generation_stops_before_training(tmp_path, monkeypatch):
+    from mp1bench.data import demos
+    from mp1bench.train import Preempted, Trainer
+
+    original, calls = demos.record_episode, []
+
+    def signalled(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:  # recorded by the trainer's handler, as a sweep's SIGTERM is
+            os.kill(os.getpid(), signal.SIGTERM)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(demos, "record_episode", signalled)
+    spec, *_ = resolve("mp1", "reach", 0, "smoke")
+    with pytest.raises(Preempted, match="before the first epoch"):
+        Trainer(spec, tmp_path / "results", tmp_path / "data", progress=False)()
+    assert len(calls) == 1  # stopped before the second of the smoke profile's 2 demos
+    assert not list((tmp_path / "data").rglob("*.zarr"))  # nothing half-written
+    run = RunDir.of(spec.run_id, tmp_path / "results")
+    assert not run.ckpt.exists() and not run.done and not run.error.exists()

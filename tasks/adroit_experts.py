@@ -90,12 +90,13 @@ COSTS = {"door": DoorCost, "hammer": HammerCost, "pen": PenCost}
 
 
 class AdroitPlanner:
-    """MPPI on a private MjData of the env's model, one iteration per control step.
+    """MPPI on a private MjData of the env's model, `iterations` iterations per control step.
 
     Each call saves the env's full integration state, rolls out `samples` action sequences of
-    `horizon` env steps (the env's frame skip, ctrl = act_mean + a * act_rng as the env does),
-    weights them by softmin of the summed task cost and returns the first action of the
-    weighted plan; the plan is shifted by one step and warm-starts the next call. Noise is
+    `horizon` env steps (the env's frame skip, ctrl = act_mean + a * act_rng as the env does)
+    and weights them by softmin of the summed task cost; the weighted plan is the centre of the
+    next iteration's samples, and after the last one the call returns its first action. The
+    plan is then shifted by one step and warm-starts the next call. Noise is
     drawn at `knots` knots and linearly interpolated; sample 0 is the noise-free plan. The
     generator is seeded from `env.episode_seed` at each new episode, so the same env seed gives
     the same actions.
@@ -109,9 +110,10 @@ class AdroitPlanner:
         self.knots = int(params["knots"])
         self.noise_std = float(params["noise_std"])
         self.temperature = float(params["temperature"])
+        self.iterations = int(params.get("iterations", 1))
         self.cost_weights = dict(params.get("cost", {}))
-        if self.samples < 1 or self.horizon < 1 or self.knots < 1:
-            raise UserError(f"{task}: planner samples, horizon and knots must be >= 1")
+        if min(self.samples, self.horizon, self.knots, self.iterations) < 1:
+            raise UserError(f"{task}: planner samples, horizon, knots and iterations must be >= 1")
         self._episode: tuple[int, int] | None = None
         self._interp = _interpolation_matrix(self.horizon, self.knots)
 
@@ -147,16 +149,21 @@ class AdroitPlanner:
         if self._episode != (id(env), env.episode_id):
             self._start_episode(env)
         self._mujoco.mj_getState(self._model, env.data, self._state, self._spec)
+        plan = self._plan
+        for _ in range(self.iterations):
+            plan = self._refine(plan)
+        self._plan = np.concatenate([plan[1:], plan[-1:]])
+        return plan[0].astype(np.float32)
+
+    def _refine(self, plan: np.ndarray) -> np.ndarray:
+        """Return the softmin-weighted mean of `samples` noisy copies of `plan` (H, nu)."""
         noise = self._rng.normal(0.0, self.noise_std, (self.samples, self.knots, self._model.nu))
         noise[0] = 0.0
-        candidates = np.clip(self._plan[None] + self._interp @ noise, -1.0, 1.0)
+        candidates = np.clip(plan[None] + self._interp @ noise, -1.0, 1.0)
         costs = np.array([self._rollout_cost(c) for c in candidates])
         spread = max(float(costs.max() - costs.min()), 1e-9)
         weights = np.exp(-(costs - costs.min()) / (self.temperature * spread))
-        plan = np.tensordot(weights / weights.sum(), candidates, axes=1)
-        action = plan[0].astype(np.float32)
-        self._plan = np.concatenate([plan[1:], plan[-1:]])
-        return action
+        return np.tensordot(weights / weights.sum(), candidates, axes=1)
 
 
 def _interpolation_matrix(horizon: int, knots: int) -> np.ndarray:

@@ -99,3 +99,9 @@ def test_expert_is_seeded_by_the_env_seed():
         np.testing.assert_array_equal(runs[0], runs[1])
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("bad", [{"iterations": 0}, {"samples": 0}, {"knots": 0}])
+def test_planner_rejects_empty_budgets(bad):
+    with pytest.raises(UserError, match="must be >= 1"):
+        SUITE.expert("pen", **bad)

@@ -1,10 +1,12 @@
 """Print the README's compact task table from `mp1bench tasks check` JSON outputs: the
 Table-1 tasks with expert success and the fewest points on an object in a 128-point cloud
 (reset / mid), before the crop mends, after the first (table top and rims) and, where made,
-after each later one (the second: upper arm above z = 0.45; the third: new experts).
+after each later one (the second: upper arm above z = 0.45; the third: new Meta-World
+experts; the fourth: the pen expert's second MPPI iteration).
 
     python scripts/tasks_table.py results/tasks_check_before.json results/tasks_check.json \
-        results/tasks_check_zcap.json results/tasks_check_experts.json
+        results/tasks_check_zcap.json results/tasks_check_experts.json \
+        results/tasks_check_pen.json
 """
 
 from __future__ import annotations

@@ -173,6 +173,7 @@ def _order_lines(main: pd.DataFrame) -> list[str]:
         have[have.task.isin(common)].groupby("method")["mean"].mean().sort_values(ascending=False)
     )
     extra = len(set.union(*tasks) - common)
+    partial = bool(extra) or len(common) < main.task.nunique()
     left_out = (
         f"; {extra} task{'s' if extra > 1 else ''} that not every method has yet "
         f"{'are' if extra > 1 else 'is'} left out"
@@ -189,7 +190,7 @@ def _order_lines(main: pd.DataFrame) -> list[str]:
         "- The paper's order of these methods (37-task average): "
         + ", ".join(f"{_label(m)} {theirs[m][0]:.1f}" for m in ranked)
         + f". Here the order is {'the same' if list(ours.index) == ranked else 'different'}"
-        " (over the tasks done so far).",
+        + (" (over the tasks done so far)." if partial else "."),
     ]
 
 

@@ -9,7 +9,7 @@ JOBS ?= 1
 SEEDS ?=
 SEED_ARGS := $(if $(SEEDS),--seeds $(SEEDS))
 
-.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves
+.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves scaling
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -35,7 +35,7 @@ demo: $(STAMP)
 	$(VENV)/bin/mp1bench sweep mini --jobs 2
 	$(VENV)/bin/mp1bench report mini
 
-table1 ablations curves: $(STAMP)
+table1 ablations curves scaling: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SEED_ARGS)
 	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)
 

@@ -36,6 +36,10 @@ episodes stop at their success under the any rule; the evaluation envs of a batc
 INFERENCE_ONLY = {"inference_only": True}
 """Field metadata: the field changes only sampling, so it is left out of the run_id."""
 
+ID_IF_SET = {"id_if_set": True}
+"""Field metadata: the field is part of the run_id only when it differs from its default (a
+setting added after runs were recorded leaves their run ids as they are)."""
+
 
 def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str, Any]]:
     """Return (path, data) of the built-in `<folder>/<name>.toml` or of the file `name` if it
@@ -123,14 +127,23 @@ def to_dict(obj: Any) -> Any:
 
 
 def training_dict(obj: Any) -> Any:
-    """Return `to_dict(obj)` without the fields marked INFERENCE_ONLY (recursively)."""
+    """Return `to_dict(obj)` without the fields marked INFERENCE_ONLY, nor those marked
+    ID_IF_SET that hold their default (recursively)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {
             f.name: training_dict(getattr(obj, f.name))
             for f in dataclasses.fields(obj)
-            if not f.metadata.get("inference_only")
+            if not f.metadata.get("inference_only") and not _unset(obj, f)
         }
     return to_dict(obj)
+
+
+def _unset(obj: Any, f: dataclasses.Field) -> bool:
+    """Return True for an ID_IF_SET field of `obj` that holds its default."""
+    if not f.metadata.get("id_if_set"):
+        return False
+    default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    return to_dict(getattr(obj, f.name)) == to_dict(default)
 
 
 def canonical_json(data: Any) -> str:
@@ -163,6 +176,8 @@ class TrainConfig:
     pad_after: int = -1
     val_ratio: float = 0.0  # share of demo episodes held out of training (DP3: at least one)
     eval_every: int = 200
+    # the epochs evaluated, listed (e.g. dense early, sparse late); empty: every eval_every
+    eval_epochs: tuple[int, ...] = field(default=(), metadata=ID_IF_SET)
     eval_last: bool = True  # also evaluate the last epoch when it is not a multiple of eval_every
     eval_episodes: int = 20
     # evaluation episodes run in lockstep with one batched policy call per chunk; part of the
@@ -219,6 +234,11 @@ class TrainConfig:
             )
         if not -1 <= self.pad_after < self.horizon:
             raise UserError(f"train.pad_after={self.pad_after} must lie in [-1, horizon - 1]")
+        listed = list(self.eval_epochs)
+        if listed != sorted(set(listed)) or any(not 0 <= e <= self.epochs for e in listed):
+            raise UserError(
+                f"train.eval_epochs={listed} must be increasing epochs in [0, {self.epochs}]"
+            )
         check_range("train", "val_ratio", self.val_ratio, 0.0, 0.99)
         check_range("train", "episode_length", self.episode_length, 0, 10**6)
         check_choice("train", "success_rule", self.success_rule, ("task", "released"))

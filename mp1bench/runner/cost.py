@@ -146,7 +146,7 @@ def estimate_sweep_cost(
     """Return the compute a sweep needs, per method and in total.
 
     Per job: training = epochs x steps_per_epoch x the method's measured step time (ms), and
-    evaluation = the evaluated epochs (0, eval_every, ..., and the last: `train.eval_epochs`)
+    evaluation = the evaluated epochs (`train.eval_epochs`)
     x eval_episodes x the method's measured episode time (s). `steps_per_epoch` is a number, or
     a function of the job (e.g. ceil(n_demos x episode samples / batch_size)). `device` names
     where the step and episode times were measured (the estimate holds for that device only).
@@ -165,10 +165,9 @@ def estimate_sweep_cost(
             unmeasured.add(method)
             continue
         epochs = int(train["epochs"])
-        every = max(1, int(train.get("eval_every", epochs) or epochs))
-        n_evals = len(set(range(0, epochs + 1, every)) | {epochs})
+        n_evals = len(eval_epochs(apply_overrides(TrainConfig(), train, what="train")))
         spe = steps_per_epoch(job) if callable(steps_per_epoch) else int(steps_per_epoch)
-        steps = epochs * spe
+        steps = (epochs + 1) * spe  # epochs 0 .. epochs
         episodes = n_evals * int(train.get("eval_episodes", 0))
         row = per.setdefault(
             method,

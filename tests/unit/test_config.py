@@ -58,3 +58,33 @@ def test_train_config_validates():
         apply_overrides(TrainConfig(), ["n_action_steps=4"])
     with pytest.raises(UserError, match="inference_path"):
         apply_overrides(TrainConfig(), ["inference_path=turbo"])
+
+
+def test_eval_epochs_list_is_honoured_and_in_the_run_id_only_when_set():
+    from mp1bench.profiles import resolve
+    from mp1bench.runner import expand
+    from mp1bench.train import eval_epochs
+
+    base = TrainConfig(epochs=20, eval_every=10)
+    assert eval_epochs(base) == [0, 10, 20]
+    listed = apply_overrides(base, ["eval_epochs=[0,2,5,11]"])
+    assert eval_epochs(listed) == [0, 2, 5, 11, 20]  # eval_last adds the last epoch
+    assert eval_epochs(apply_overrides(listed, ["eval_last=false"])) == [0, 2, 5, 11]
+    # at its default the setting is not in the spec: the recorded runs keep their ids
+    spec = resolve("mp1", "door-open", 0, "cpu")[0]
+    assert "eval_epochs" not in spec.train
+    moved = resolve("mp1", "door-open", 0, "cpu", ["eval_epochs=[0,3,15]"])[0]
+    assert moved.train["eval_epochs"] == [0, 3, 15] and moved.run_id != spec.run_id
+    # the scaling experiment's runs evaluate what its file lists
+    job = expand("scaling", ["assembly"], ["mp1"], [0], "cpu").jobs[0]
+    cfg = apply_overrides(TrainConfig(), dict(job.spec.train))
+    assert len(eval_epochs(cfg)) >= 12 and cfg.epochs == 239
+    assert sum(63 * (e + 1) <= 1008 for e in eval_epochs(cfg)) >= 4
+
+
+@pytest.mark.parametrize(
+    "items", [["eval_epochs=[5,3]"], ["eval_epochs=[0,99]"], ["eval_epochs=[-1]"]]
+)
+def test_eval_epochs_must_be_increasing_epochs_of_the_run(items):
+    with pytest.raises(UserError, match="eval_epochs"):
+        apply_overrides(TrainConfig(epochs=20), items)

@@ -24,6 +24,7 @@ class Registry:
 
     group: str
     kind: str
+    contract: str = ""  # the mp1bench.contract function that checks what an entry loads
 
     def entry_points(self) -> tuple[metadata.EntryPoint, ...]:
         """Return the installed entry points of the group (read once per process)."""
@@ -40,15 +41,18 @@ class Registry:
     def load(self, name: str) -> Any:
         """Import and return the object registered as `name`.
 
-        Raises UserError (listing the known names and the closest one) for an unknown name, and
-        for a registered target that fails to import.
+        Raises UserError (listing the known names and the closest one) for an unknown name, for
+        a registered target that fails to import, and for one that breaks the plugin contract
+        (mp1bench.contract: checked here, before anything uses it).
         """
         if name not in self.targets():
             refresh()  # a plugin may have been installed since the entry points were read
         for ep in self.entry_points():
             if ep.name == name:
                 try:
-                    return _load(ep)
+                    return _load(ep, self.contract)
+                except UserError:
+                    raise
                 except Exception as exc:  # a broken plugin is the user's environment to fix
                     raise UserError(
                         f"{self.kind} {name!r} ({ep.value}) failed to import: "
@@ -71,8 +75,13 @@ def _entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
 
 
 @functools.cache
-def _load(ep: metadata.EntryPoint) -> Any:
-    return ep.load()
+def _load(ep: metadata.EntryPoint, contract: str = "") -> Any:
+    obj = ep.load()
+    if not contract:
+        return obj
+    from mp1bench import contract as checks  # imports torch: only once a plugin is used
+
+    return getattr(checks, contract)(ep, obj)
 
 
 def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
@@ -80,13 +89,28 @@ def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
     return did_you_mean(kind, name, known)
 
 
-POLICIES = Registry(POLICY_GROUP, "policy")
-TASK_SUITES = Registry(TASK_GROUP, "task suite")
+POLICIES = Registry(POLICY_GROUP, "policy", "check_policy")
+TASK_SUITES = Registry(TASK_GROUP, "task suite", "check_suite")
 
 
 def get_policy_class(name: str) -> type:
     """Return the Policy class registered under `name` (raises UserError if unknown)."""
     return POLICIES.load(name)
+
+
+def loadable_policies(must: set[str] | frozenset[str] = frozenset()) -> dict[str, type]:
+    """Return {name: class} of every installed policy that loads and meets the contract; one
+    that does not is left out with a warning (so that it blocks only its own name), unless
+    it is in `must`, for which the UserError is raised."""
+    out = {}
+    for name in POLICIES.names():
+        try:
+            out[name] = POLICIES.load(name)
+        except UserError as exc:
+            if name in must:
+                raise
+            log.warning("%s; it is unavailable", exc)
+    return out
 
 
 def get_suite(name: str) -> Any:

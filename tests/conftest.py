@@ -22,3 +22,30 @@ def data_root(tmp_path_factory):
 def _quiet_env(monkeypatch):
     monkeypatch.setenv("TQDM_DISABLE", "1")
     os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+FIXTURE_PLUGINS = os.path.join(os.path.dirname(__file__), "fixtures", "fakeplugin")
+
+
+@pytest.fixture
+def plugin_entry_points(monkeypatch):
+    """Return add(group, name, "module:object"): entry points seen by the registry in this
+    process only, importable from tests/fixtures/fakeplugin (nothing is installed)."""
+    from importlib import metadata
+
+    from mp1bench import registry
+
+    monkeypatch.syspath_prepend(FIXTURE_PLUGINS)
+    extra: list[metadata.EntryPoint] = []
+    real = registry._entry_points
+
+    def entry_points(group):
+        return (*real(group), *(ep for ep in extra if ep.group == group))
+
+    monkeypatch.setattr(registry, "_entry_points", entry_points)
+    monkeypatch.setattr(registry, "refresh", lambda: None)
+
+    def add(group: str, name: str, value: str) -> None:
+        extra.append(metadata.EntryPoint(name, value, group))
+
+    return add

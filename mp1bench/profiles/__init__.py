@@ -79,11 +79,10 @@ def check_profile(name: str, data: dict[str, Any]) -> None:
         if not isinstance(data.get(section, {}), dict):
             raise UserError(f"profile {name}: [{section}] must be a table")
     check_keys(f"train setting in profile {name} [train]", data.get("train", {}), train_keys)
-    methods = registry.POLICIES.names()
-    fields = {
-        m: {f.name for f in dataclasses.fields(registry.get_policy_class(m).config_class)}
-        for m in methods
-    }
+    named = set(data.get("policy", {})) - {"all"}
+    classes = registry.loadable_policies(must=named)  # a broken plugin it never names is skipped
+    methods = list(classes)
+    fields = {m: {f.name for f in dataclasses.fields(c.config_class)} for m, c in classes.items()}
     policy = data.get("policy", {})
     check_keys(f"[policy.<method>] in profile {name}", policy, ["all", *methods])
     check_keys(

@@ -29,7 +29,7 @@ PLUGINS = {
 }
 BUILTIN_POLICIES = registry.POLICIES.names()
 BUILTIN_SUITES = registry.TASK_SUITES.names()
-POLICIES = [*BUILTIN_POLICIES, "example_bc", "fake_mlp"]
+POLICIES = [*BUILTIN_POLICIES, "example_bc", "fake_mlp", "hand_mlp"]  # hand_mlp: no Policy base
 SUITES = [*BUILTIN_SUITES, "mw_topview", "fake"]
 TASK = "button-press-topdown"  # outside Table 1: no inference-only variants, a short run
 

@@ -106,13 +106,13 @@ def _result(handle) -> dict:
 
 
 def _print_status(exp, results) -> int:
-    from mp1bench.runner.status import job_state
+    from mp1bench.runner.status import describe, job_state
 
     rows = [job_state(j, results) for j in exp.jobs]
     print(f"{'group':12s} {'variant':18s} {'method':11s} {'task':22s} seed {'run_id':12s} state")
     for r in rows:
-        extra = f" {r['success']:.2f}" if "success" in r else ""
-        extra += f" {r['error']}" if "error" in r else ""
+        extra = describe(r)
+        extra = f" {extra}" if extra else ""
         print(
             f"{r['group']:12s} {r['variant']:18s} {r['method']:11s} {r['task']:22s} "
             f"{r['seed']:4d} {r['run_id']:12s} {r['state']}{extra}"

@@ -224,12 +224,15 @@ def _run_chunk(
 
 def _finish(ep: _Episode, result: EvalResult, success_rule: str) -> None:
     if ep.tail is not None and success_rule != "any":
-        result.success.append(float(np.mean(ep.recent)) if ep.recent else 0.0)
+        success: bool | float = float(np.mean(ep.recent)) if ep.recent else 0.0
     else:
-        result.success.append(ep.ever if success_rule == "any" else ep.last)
+        success = ep.ever if success_rule == "any" else ep.last
+    result.success.append(success)
     result.reward.append(ep.reward)
     result.seeds.append(ep.seed)
-    result.success_step.append(ep.success_step)
+    # the step of the first success, for an episode that counts as one (a "final" episode
+    # that succeeded mid-way and ended failing has none)
+    result.success_step.append(ep.success_step if success else None)
     result.steps.append(ep.steps)
 
 

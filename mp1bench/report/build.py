@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +83,43 @@ def build_report(
     root = _root(results_root)
     exp = load_experiment(experiment)
     out_dir = Path(out) if out is not None else root / "reports" / exp["name"]
+    aside = out_dir.parent / f".{out_dir.name}.building"
+    shutil.rmtree(aside, ignore_errors=True)
+    try:
+        if exp.get("report", "standard") == "scaling":
+            from mp1bench.report.scaling import build_scaling_report
+
+            build_scaling_report(exp, experiment, root, aside, profile, seeds)
+        else:
+            _build_standard(exp, experiment, root, aside, profile, seeds)
+        _move_into_place(aside, out_dir)
+    finally:
+        shutil.rmtree(aside, ignore_errors=True)
+    report = out_dir / "REPORT.md"
+    log.info("wrote %s", report)
+    return report
+
+
+def _move_into_place(aside: Path, out_dir: Path) -> None:
+    """Replace `out_dir` by the report built in `aside` (two renames: a report killed while it
+    is built leaves the previous one whole, never a mix of two builds)."""
+    old = out_dir.parent / f".{out_dir.name}.old"
+    shutil.rmtree(old, ignore_errors=True)
+    if out_dir.exists():
+        out_dir.rename(old)
+    aside.rename(out_dir)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _build_standard(
+    exp: dict[str, Any],
+    experiment: str,
+    root: Path,
+    out_dir: Path,
+    profile: str | None,
+    seeds: list[int] | None,
+) -> None:
+    """Write the standard report (Table 1, ablations, figures) of `experiment` into out_dir."""
     df = collect(experiment, root, profile, seeds)
     tasks = agg.per_task(df)
     (out_dir / "tables").mkdir(parents=True, exist_ok=True)
@@ -92,10 +130,7 @@ def build_report(
     lines += _table_lines(df, tasks, root, exp.get("reference"), out_dir / "tables")
     lines += _figure_lines(df, tasks, points, corr, out_dir / "figures")
     lines += _video_lines(df, out_dir)
-    report = out_dir / "REPORT.md"
-    report.write_text("\n".join(lines))
-    log.info("wrote %s", report)
-    return report
+    (out_dir / "REPORT.md").write_text("\n".join(lines))
 
 
 def _header_lines(exp: dict[str, Any], df: pd.DataFrame, main: pd.DataFrame, corr: dict) -> list:

@@ -90,7 +90,7 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
             "eval_epochs": [rec.get("epoch")],
             "success_rates": [rate],
             "episodes": [list(rec.get("success", []))],
-            "success_steps": list(rec.get("success_step", [])),
+            "success_steps": _success_steps(rec),
             "top5": rate,
             "final": rate,
             "best": rate,
@@ -119,7 +119,7 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
         "eval_epochs": [int(e["epoch"]) for e in evals] or list(summ.get("eval_epochs", [])),
         "success_rates": rates,
         "episodes": [list(e.get("success", [])) for e in evals],
-        "success_steps": list(evals[-1].get("success_step", [])) if evals else [],
+        "success_steps": _success_steps(evals[-1]) if evals else [],
         "top5": protocols.paper_top5(rates),
         "final": protocols.final(rates),
         "best": protocols.best(rates),
@@ -129,6 +129,15 @@ def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, A
         "profile_deviations": summ.get("profile_deviations", []),
         "videos": [str(run.path / v) for v in evals[-1].get("videos", [])] if evals else [],
     }
+
+
+def _success_steps(rec: dict[str, Any]) -> list[int | None]:
+    """Return an evaluation's success steps, None for every episode that is not a success
+    (records written before the rollout did so carry a step for a "final" task's episode
+    that succeeded mid-way and ended failing)."""
+    steps = list(rec.get("success_step", []))
+    success = list(rec.get("success", [])) or [True] * len(steps)
+    return [s if ok else None for s, ok in zip(steps, success)]
 
 
 def collect(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -125,3 +126,59 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     return _save(fig, path, subtitle)
+
+
+def scaling_curves(
+    curves: pd.DataFrame,
+    x: str,
+    xlabel: str,
+    path: Path,
+    subtitle: str,
+    name_of: Callable[[str], str] = str,
+    budget: float | None = None,
+    order: list[str] | None = None,
+    xlim: tuple[float, float] | None = None,
+) -> Path:
+    """Draw success (%) against `x` per task (one panel each) and method, with the 95% band
+    (columns task, method, x, mean, lo, hi, partial): a method's points from a part-way run
+    are joined by a dashed line and its legend entry says so. `budget` draws a dotted
+    vertical line there (the cpu profile's steps). `order` fixes each method's colour and
+    legend place (default: as the rows come)."""
+    tasks = list(dict.fromkeys(curves["task"]))
+    ncol = min(len(tasks), 4)
+    nrow = -(-len(tasks) // ncol)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(3.0 * ncol + 1.0, 3.2 * nrow + 0.8), squeeze=False, sharey=True
+    )
+    methods = [m for m in (order or dict.fromkeys(curves["method"])) if m in set(curves.method)]
+    colours = {m: f"C{i}" for i, m in enumerate(order or methods)}
+    for ax, task in zip(axes.flat, tasks):
+        for method in methods:
+            c = curves[(curves["task"] == task) & (curves["method"] == method)].sort_values(x)
+            if c.empty:
+                continue
+            part = bool(c["partial"].any())
+            ax.plot(
+                c[x], c["mean"], marker="o", ms=3, color=colours[method], ls="--" if part else "-",
+                label=name_of(method) + (" (part-way)" if part else ""),
+            )  # fmt: skip
+            ax.fill_between(c[x], c["lo"], c["hi"], alpha=0.15, color=colours[method], lw=0)
+        if budget is not None:
+            ax.axvline(budget, color="grey", ls=":", lw=1)
+        ax.set_xscale("log")
+        if xlim is not None:
+            ax.set_xlim(*xlim)
+        ax.set_ylim(-2, 102)
+        ax.set_title(task, fontsize=10)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.legend(fontsize=7, loc="upper left")
+    for ax in list(axes.flat)[len(tasks) :]:
+        ax.axis("off")
+    for row in axes:
+        row[0].set_ylabel("success rate (%), 95% band")
+    fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, metadata={"Software": None})
+    plt.close(fig)
+    return path

@@ -81,7 +81,8 @@ def load_experiment(name: str) -> dict[str, Any]:
     return data
 
 
-EXPERIMENT_KEYS = ("name", "profile", "notes", "description", "reference", "grid")
+EXPERIMENT_KEYS = ("name", "profile", "notes", "description", "reference", "report", "grid")
+REPORTS = ("standard", "scaling")  # the report an experiment is built into
 GRID_KEYS = ("name", "methods", "tasks", "seeds", "variants", "overrides", "profile")
 VARIANT_KEYS = ("name", "overrides", "runtime")
 
@@ -91,6 +92,10 @@ def check_experiment(exp: dict[str, Any]) -> None:
     entry (methods, tasks and seeds are lists; seeds are integers >= 0) or variant."""
     name = exp["name"]
     check_keys(f"key in experiment {name}", exp, EXPERIMENT_KEYS)
+    if exp.get("report", "standard") not in REPORTS:
+        raise UserError(
+            f"experiment {name}: report = {exp['report']!r} is not one of {', '.join(REPORTS)}"
+        )
     check_type(f"experiment {name}: grid", exp.get("grid", []), list, "a list of [[grid]] tables")
     for i, group in enumerate(exp.get("grid", [])):
         where = f"experiment {name} grid {group.get('name', i)!r}"

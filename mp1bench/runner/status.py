@@ -42,14 +42,52 @@ def _job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
             err = read_json(run.variant_error(job.variant)).get("error", "")
             return {**row, "state": "failed", "error": err}
     elif run.done:
-        return {**row, "state": "done", "success": read_json(run.summary)["top5_mean"]}
+        return {**row, "state": "done", **_progress(job, run), "success": _top5(run)}
     if is_locked(run.weights):
-        return {**row, "state": "running"}
+        return {**row, "state": "running", **(_progress(job, run) if not job.runtime else {})}
     if run.error.exists() and not job.runtime:
         return {**row, "state": "failed", "error": read_json(run.error).get("error", "")}
     if not job.runtime and (run.ckpt.exists() or run.evals.exists()):
-        return {**row, "state": "partial", "evals": len(run.read_evals())}
+        return {**row, "state": "partial", **_progress(job, run)}
     return {**row, "state": "pending"}
+
+
+def _top5(run: RunDir) -> Any:
+    value = read_json(run.summary).get("top5_mean")
+    if not isinstance(value, int | float):
+        raise UserError(f"{run.summary} has no top5_mean number (got {value!r})")
+    return value
+
+
+def _progress(job: Job, run: RunDir) -> dict[str, Any]:
+    """Return how far a training run's evaluations have got: "evals" (recorded), "expected"
+    (what its train config implies), and the last one's "last_step" and "last_success"."""
+    from mp1bench.config import TrainConfig, apply_overrides
+    from mp1bench.train.steps import eval_epochs
+
+    evals = sorted(run.read_evals(), key=lambda r: int(r["epoch"]))
+    cfg = apply_overrides(TrainConfig(), dict(job.spec.train), what="train")
+    out: dict[str, Any] = {"evals": len(evals), "expected": len(eval_epochs(cfg))}
+    if evals:
+        out.update(last_step=int(evals[-1]["step"]), last_success=evals[-1]["success_rate"])
+    return out
+
+
+def describe(state: dict[str, Any]) -> str:
+    """Return the words after a job's state in `status`: its score, how far its evaluations
+    have got, or its error."""
+    parts = []
+    if "success" in state:
+        parts.append(f"top-5 {state['success']:.2f}")
+    if "expected" in state and state["state"] != "done":
+        parts.append(f"evaluations {state['evals']}/{state['expected']}")
+        if "last_step" in state:
+            parts.append(f"last at step {state['last_step']:,}: {state['last_success']:.2f}")
+    elif "expected" in state and state["evals"] < state["expected"]:
+        parts.append(f"INCOMPLETE: {state['evals']}/{state['expected']} evaluations")
+    if "error" in state:
+        parts.append(str(state["error"]))
+    return ", ".join(parts)
 
 
 def pending(jobs: list[Job], results: str | Path | None) -> list[Job]:

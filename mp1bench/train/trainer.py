@@ -191,7 +191,7 @@ class Trainer:
                     evaluated = self._evaluate_if_due(loop, epoch, loss, bar)
                     last = epoch == cfg.epochs
                     if evaluated or last or stop or epoch % max(1, cfg.ckpt_every) == 0:
-                        self.run.save_checkpoint(loop.checkpoint(epoch))
+                        self.run.save_checkpoint({**loop.checkpoint(epoch), "run_id": spec.run_id})
                     if stop and not last:
                         break  # leave stop_signals first: it hands the signal on
             if stop and epoch != cfg.epochs:
@@ -213,7 +213,7 @@ class Trainer:
         logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
         loop = Loop(policy, opt, sched, ema, logger)
         wall_before = 0.0
-        ckpt = self.run.load_checkpoint()
+        ckpt = self._usable_checkpoint()
         if ckpt is not None:
             policy.load_state_dict(ckpt["policy"])
             ema.load_state_dict(ckpt["ema"])
@@ -223,6 +223,13 @@ class Trainer:
             loop.start, loop.step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
             log.info("resuming %s from epoch %d", spec.run_id, loop.start)
         else:  # records of an attempt whose weights are gone (another machine): start afresh
+            if self.run.evals.exists() or self.run.train_log.exists():
+                log.warning(
+                    "run %s has records but no checkpoint here (another machine?): it restarts "
+                    "from epoch 0 and its %d recorded evaluations are replaced",
+                    spec.run_id,
+                    len(self.run.read_evals()),
+                )
             for path in (self.run.evals, self.run.train_log):
                 path.unlink(missing_ok=True)
         # epochs trained after the checkpoint are trained again: their log lines go
@@ -232,6 +239,34 @@ class Trainer:
         loop.due = set(eval_epochs(cfg)) - {r["epoch"] for r in self.run.read_evals()}
         loop.t0 = time.perf_counter() - wall_before
         return loop
+
+    def _usable_checkpoint(self) -> dict[str, Any] | None:
+        """Return the run's checkpoint, or None when there is none or when an evaluation due
+        before its epoch is not recorded (records lost while the weights stayed: the weights
+        of that epoch are gone, so the run restarts, with a warning, rather than finish
+        without that evaluation). Raises UserError for a checkpoint of another run."""
+        ckpt = self.run.load_checkpoint()
+        if ckpt is None:
+            return None
+        owner = ckpt.get("run_id")
+        if owner is not None and owner != self.spec.run_id:
+            raise UserError(
+                f"{self.run.ckpt} is run {owner}'s checkpoint, not run {self.spec.run_id}'s; "
+                "move it away"
+            )
+        recorded = {r["epoch"] for r in self.run.read_evals()}
+        lost = [e for e in eval_epochs(self.cfg) if e <= ckpt["epoch"] and e not in recorded]
+        if not lost:
+            return ckpt
+        log.warning(
+            "run %s: the checkpoint is at epoch %d but the evaluations of epochs %s are not "
+            "recorded; it restarts from epoch 0 so that none is missing",
+            self.spec.run_id,
+            ckpt["epoch"],
+            ", ".join(map(str, lost)),
+        )
+        self.run.ckpt.unlink()
+        return None
 
     def _epoch(self, loop: Loop, epoch: int, bar: Any) -> float:
         """Train one epoch, log its mean loss and return it."""

@@ -81,3 +81,18 @@ def test_episode_generator_is_seeded_from_the_episode_seed():
     a = torch.rand(4, generator=episode_generator(11))
     b = torch.rand(4, generator=episode_generator(11))
     assert torch.equal(a, b) and not torch.equal(a, torch.rand(4, generator=episode_generator(13)))
+
+
+def test_success_step_only_for_episodes_that_count_as_successes():
+    def there_and_back(window, generators):  # forward past the threshold, then back for good
+        now, before = window["x"][:, -1, 0], window["x"][:, 0, 0]
+        forward = ((now > before) | ((now == 0) & (before == 0))) & (now < 3.5)
+        return torch.where(forward, 0.5, -0.5).reshape(-1, 1, 1).expand(-1, 3, 1).clone()
+
+    # "final": past the threshold mid-way, below it at the end: a failure with no step
+    final = rollout(CountingEnv(episode_length=30), there_and_back, [1], 2, "final")
+    assert final.success == [False] and final.success_step == [None]
+    anyrule = rollout(CountingEnv(episode_length=30), there_and_back, [1], 2, "any")
+    assert anyrule.success == [True] and anyrule.success_step == [6]
+    tail = rollout(CountingEnv(episode_length=30), there_and_back, [1], 2, "final", tail=2)
+    assert tail.success == [0.0] and tail.success_step == [None]

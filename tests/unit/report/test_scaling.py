@@ -1,0 +1,97 @@
+"""The scaling report and `status` show a run that is part-way (stopped, or still training) as
+far as its evaluations go, marked as such, beside finished runs; the report is built aside
+and moved into place whole."""
+
+from __future__ import annotations
+
+import pytest
+
+from mp1bench.cli import main
+from mp1bench.profiles import resolve
+from mp1bench.report import build_report
+from mp1bench.report.scaling import budget_table, curves, eval_points, reach_table
+from mp1bench.store import RunDir
+from mp1bench.train import Trainer
+from mp1bench.train.trainer import Preempted
+
+PROFILE = """
+description = "fake"
+deviations = ["fake suite"]
+[train]
+epochs = 4
+batch_size = 16
+n_demos = 2
+num_points = 16
+eval_every = 2
+eval_episodes = 2
+ckpt_every = 1
+warmup_steps = 2
+num_threads = 1
+"""
+EXPERIMENT = """
+profile = "{profile}"
+reference = "hand_mlp"
+report = "scaling"
+[[grid]]
+name = "curves"
+methods = ["hand_mlp", "fake_mlp"]
+tasks = ["fake-reach"]
+seeds = [0]
+overrides = {{ eval_epochs = [0, 1, 3] }}
+"""
+
+
+@pytest.fixture
+def experiment(plugin_entry_points, tmp_path, monkeypatch):
+    plugin_entry_points("mp1bench.policies", "fake_mlp", "mp1bench_fake:FakeMLPPolicy")
+    plugin_entry_points("mp1bench.policies", "hand_mlp", "mp1bench_fake.hand:HandMLP")
+    plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
+    prof = tmp_path / "fake.toml"
+    prof.write_text(PROFILE)
+    exp = tmp_path / "scal.toml"
+    exp.write_text(EXPERIMENT.format(profile=prof))
+    root, data = tmp_path / "results", tmp_path / "data"
+    over = ["eval_epochs=[0,1,3]"]
+    done = resolve("hand_mlp", "fake-reach", 0, str(prof), over)[0]
+    Trainer(done, root, data, progress=False)()
+    part = resolve("fake_mlp", "fake-reach", 0, str(prof), over)[0]
+    save = RunDir.save_checkpoint
+
+    def stop_after_epoch_1(self, state):
+        save(self, state)
+        if state["epoch"] == 1:
+            raise Preempted("stopped after epoch 1")
+
+    with monkeypatch.context() as m, pytest.raises(Preempted):
+        m.setattr(RunDir, "save_checkpoint", stop_after_epoch_1)
+        Trainer(part, root, data, progress=False)()
+    return exp, root, done.run_id, part.run_id
+
+
+def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_points, capsys):
+    exp, root, done, part = experiment
+    points = eval_points(str(exp), root)
+    by_run = {r: g for r, g in points.groupby("run_id")}
+    assert list(by_run[done].epoch) == [0.0, 1.0, 3.0, 4.0] and set(by_run[done].state) == {"done"}
+    assert list(by_run[part].epoch) == [0.0, 1.0] and set(by_run[part].state) == {"partial"}
+    assert (by_run[part].expected == 4).all() and (by_run[part].evaluated == 2).all()
+    cur = curves(points)
+    assert (
+        cur[cur.method == "fake_mlp"].partial.all()
+        and not cur[cur.method == "hand_mlp"].partial.any()
+    )
+    assert ((cur.lo <= cur["mean"]) & (cur["mean"] <= cur.hi)).all()  # Wilson band holds the mean
+    reach = reach_table(points, "hand_mlp", ["fake_mlp"])
+    assert reach["last common step"].iloc[0] == int(by_run[part].step.max())
+    table = budget_table(points, ["hand_mlp", "fake_mlp"], budgets=(int(by_run[part].step.max()),))
+    assert table.iloc[:, -1].tolist()[1].endswith("*")  # fake_mlp's value is a part-way one
+    # status says how far the part-way run has got
+    assert main(["status", str(exp), "--results", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert f"{part} partial evaluations 2/4, last at step" in out
+    # the report draws both and says which is part-way
+    report = build_report(str(exp), root, root / "rep")
+    text = report.read_text()
+    assert "1 finished, 1 part-way" in text and "(root / 'rep' / 'figures')" not in text
+    assert (root / "rep" / "figures" / "curves_steps.png").exists()
+    assert not (root / ".rep.building").exists()

@@ -1,0 +1,115 @@
+"""A run killed at any point around a checkpoint (during the evaluation of the checkpoint's
+epoch, after its record and before the checkpoint, after the checkpoint), or whose records
+are lost while its checkpoint stays, resumes to exactly the records of an uninterrupted run;
+a checkpoint of another run is refused."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from mp1bench.errors import UserError
+from mp1bench.evaluate.runs import RunEvaluator
+from mp1bench.profiles import resolve
+from mp1bench.store import RunDir, read_json, read_jsonl
+from mp1bench.train import Trainer
+
+PROFILE = """
+description = "fake"
+deviations = ["fake suite"]
+[train]
+epochs = 4
+batch_size = 16
+n_demos = 2
+num_points = 16
+eval_every = 2
+eval_episodes = 2
+ckpt_every = 3
+warmup_steps = 2
+num_threads = 1
+"""
+TIMING = (
+    "eval_s",
+    "wall_s",
+    "infer_ms_median",
+    "infer_ms_mean",
+    "infer_ms_iqr",
+    "infer_ms_batch_median",
+)  # noqa: E501
+
+
+class Killed(BaseException):
+    """Stands for SIGKILL at one point of the loop (nothing after it runs)."""
+
+
+@pytest.fixture
+def spec(plugin_entry_points, tmp_path):
+    plugin_entry_points("mp1bench.policies", "fake_mlp", "mp1bench_fake:FakeMLPPolicy")
+    plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
+    prof = tmp_path / "fake.toml"
+    prof.write_text(PROFILE)
+    return resolve("fake_mlp", "fake-reach", 0, str(prof))[0]
+
+
+def records(root, spec):
+    run = RunDir.of(spec.run_id, root)
+    evals = [{k: v for k, v in r.items() if k not in TIMING} for r in run.read_evals()]
+    losses = [(r["epoch"], r["step"], r["loss"]) for r in read_jsonl(run.train_log)]
+    return evals, losses, read_json(run.summary)["success_rates"]
+
+
+@pytest.fixture
+def reference(spec, tmp_path):
+    root = tmp_path / "reference"
+    Trainer(spec, root, tmp_path / "data", progress=False)()
+    return records(root, spec)
+
+
+def _kill_at(monkeypatch, point: str, epoch: int = 2) -> None:
+    save, evaluate = RunDir.save_checkpoint, RunEvaluator.evaluate
+
+    def save_checkpoint(self, state):
+        if state["epoch"] == epoch and point == "before checkpoint":
+            raise Killed
+        save(self, state)
+        if state["epoch"] == epoch and point == "after checkpoint":
+            raise Killed
+
+    def during(self, model, envs=None, seeds=None, tag=""):
+        if tag == f"epoch{epoch}":
+            raise Killed
+        return evaluate(self, model, envs, seeds, tag)
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", save_checkpoint)
+    if point == "during evaluation":
+        monkeypatch.setattr(RunEvaluator, "evaluate", during)
+
+
+@pytest.mark.parametrize(
+    "point", ["during evaluation", "before checkpoint", "after checkpoint", "records lost"]
+)
+def test_a_killed_run_resumes_to_the_records_of_an_uninterrupted_one(
+    spec, reference, tmp_path, monkeypatch, point
+):
+    root, data = tmp_path / "killed", tmp_path / "data"
+    with monkeypatch.context() as m:
+        _kill_at(m, "after checkpoint" if point == "records lost" else point)
+        with pytest.raises(Killed):
+            Trainer(spec, root, data, progress=False)()
+    run = RunDir.of(spec.run_id, root)
+    assert run.ckpt.exists() and not run.done
+    if point == "records lost":  # the records folder went (a fresh clone), the weights stayed
+        run.evals.unlink()
+        run.train_log.unlink()
+    Trainer(spec, root, data, progress=False)()
+    assert records(root, spec) == reference
+
+
+def test_a_checkpoint_of_another_run_is_refused(spec, tmp_path):
+    root, data = tmp_path / "r", tmp_path / "data"
+    Trainer(spec, root, data, progress=False)._start_loop()  # writes nothing but demos
+    run = RunDir.of(spec.run_id, root)
+    run.save_checkpoint({"run_id": "0123456789ab", "epoch": 0})
+    with pytest.raises(UserError, match="0123456789ab's checkpoint"):
+        Trainer(spec, root, data, progress=False)()
+    assert torch.load(run.ckpt, weights_only=True)["run_id"] == "0123456789ab"  # kept

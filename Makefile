@@ -9,7 +9,7 @@ JOBS ?= 1
 SEEDS ?=
 SEED_ARGS := $(if $(SEEDS),--seeds $(SEEDS))
 
-.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves scaling
+.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves scaling scaling-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -35,9 +35,20 @@ demo: $(STAMP)
 	$(VENV)/bin/mp1bench sweep mini --jobs 2
 	$(VENV)/bin/mp1bench report mini
 
-table1 ablations curves scaling: $(STAMP)
+table1 ablations curves: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SEED_ARGS)
 	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)
+
+# The scaling experiment (the cpu profile trained 15x longer, ~40 single-thread hours in all):
+# `make scaling` builds its report from the records there are (committed or not), training
+# nothing; `make scaling-sweep` runs what is left, in the order that answers it soonest
+# (scripts/scaling.sh; start it twice for two workers), then the report.
+scaling: $(STAMP)
+	$(VENV)/bin/mp1bench report scaling --profile cpu --out results/scaling_cpu
+
+scaling-sweep: $(STAMP)
+	PYTHON=$(PY) scripts/scaling.sh cpu
+	$(VENV)/bin/mp1bench report scaling --profile cpu --out results/scaling_cpu
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

@@ -131,12 +131,19 @@ class RunDir:
 
     def save_checkpoint(self, state: dict[str, Any]) -> None:
         """Write a checkpoint atomically."""
+        self._save(state, self.ckpt)
+
+    def save_final(self, state: dict[str, Any]) -> None:
+        """Write the final weights atomically."""
+        self._save(state, self.final)
+
+    def _save(self, state: dict[str, Any], path: Path) -> None:
         self.weights.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.weights, prefix=".ckpt.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=self.weights, prefix=f".{path.stem}.", suffix=".tmp")
         os.close(fd)
         try:
             torch.save(state, tmp)
-            os.replace(tmp, self.ckpt)
+            os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise

@@ -18,6 +18,7 @@ ADD_COMMANDS = (
     inspect.add_list,
     inspect.add_config,
     runs.add_train,
+    runs.add_eval,
     sweep.add_sweep_and_status,
     outputs.add_report,
     outputs.add_latency,

@@ -70,6 +70,38 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from mp1bench.pretrained import evaluate_weights
+
+    rec = evaluate_weights(
+        args.weights, args.overrides, args.episodes, args.results, args.out, progress=True
+    )
+    success = rec["success"]
+    print(
+        f"run {rec['run_id']}: success {rec['success_rate']:.3f} over {len(success)} episodes "
+        f"({sum(bool(s) for s in success)} succeeded), nfe {rec['nfe']}, "
+        f"{rec['infer_ms_median']:.1f} ms per action chunk"
+    )
+    return 0
+
+
+def add_eval(sub: Any) -> None:
+    """Add the `eval` command to the sub-command parsers `sub`."""
+    p = sub.add_parser(
+        "eval",
+        help="re-evaluate a finished run's weights on its task (no demos needed)",
+        epilog="Example: mp1bench eval 1acd3e15461b --episodes 20 nfe=2",
+    )
+    p.add_argument("weights", help="a run id, a run's weights folder, or its final.pt")
+    p.add_argument("--episodes", type=int, default=None, help="episodes (default: the run's)")
+    p.add_argument("--out", default=None, help="where videos go (default: the run's records)")
+    add_roots(p, data=False)
+    p.add_argument(
+        "overrides", nargs="*", metavar="key=value", help="inference-only settings (nfe, ...)"
+    )
+    p.set_defaults(func=_cmd_eval)
+
+
 def add_demos(sub: Any) -> None:
     """Add the `demos` command to the sub-command parsers `sub`."""
     p = sub.add_parser(

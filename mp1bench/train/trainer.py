@@ -27,6 +27,7 @@ from mp1bench.host import stop_signals, where
 from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.policy import Shapes
+from mp1bench.pretrained import weights_record
 from mp1bench.profiles import configs_of
 from mp1bench.rng import isolated_rng, set_rng_states
 from mp1bench.runner import runtime_variants
@@ -307,7 +308,7 @@ class Trainer:
             "variants": variants,
             "variants_s": time.perf_counter() - started,  # not in wall_s: the variants' evals
         }
-        torch.save({"ema": model.state_dict(), "spec": to_dict(self.spec)}, self.run.final)
+        self.run.save_final(weights_record(self.spec, model, self.pcfg))
         write_json(self.run.summary, summary)
         self.run.ckpt.unlink(missing_ok=True)
         return summary

@@ -8,6 +8,11 @@ EXECUTOR ?= local
 JOBS ?= 1
 SEEDS ?=
 SEED_ARGS := $(if $(SEEDS),--seeds $(SEEDS))
+# GPUs per Slurm run (empty: the profile's, 1 at paper and released); DRY_RUN=1 only shows
+# what would run (jobs, resources, time limit, cost) and builds no report
+GPUS ?=
+DRY_RUN ?=
+SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run)
 
 .PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves scaling scaling-sweep
 
@@ -36,8 +41,8 @@ demo: $(STAMP)
 	$(VENV)/bin/mp1bench report mini
 
 table1 ablations curves: $(STAMP)
-	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SEED_ARGS)
-	$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)
+	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SWEEP_ARGS)
+	$(if $(DRY_RUN),,$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE))
 
 # The scaling experiment (the cpu profile trained 15x longer, ~40 single-thread hours in all):
 # `make scaling` builds its report from the records there are (committed or not), training

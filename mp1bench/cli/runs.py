@@ -37,11 +37,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from mp1bench.runner.lock import RunBusy, run_lock
     from mp1bench.store import RunDir
     from mp1bench.train import NonFiniteLoss, Preempted, train
+    from mp1bench.train.steps import training_device
 
     overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
     runtime = [*runtime, *args.runtime]
     spec, _, _, prof = resolve(args.method, args.task, seed(args.seed), args.profile, overrides)
-    configs_of(spec, runtime)  # runtime values are checked before anything is written
+    cfg = configs_of(spec, runtime)[1]  # runtime values are checked before anything is written
+    training_device(spec, cfg.device)  # a full-scale run on a CPU only when asked
     run = RunDir.of(spec.run_id, args.results)
     print(f"run {spec.run_id}: {run.path}", flush=True)
     if runtime:

@@ -37,22 +37,31 @@ def _expansion(args: argparse.Namespace):
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from mp1bench.runner import executors, slurm
-    from mp1bench.runner.status import pending
+    from mp1bench.runner import executors, experiment_names, slurm
+    from mp1bench.runner.status import pending, split_in_run
     from mp1bench.store import results_root
+    from mp1bench.train.steps import training_device
 
     exp = _expansion(args)
-    todo = pending(exp.jobs, args.results)
+    built_in = exp.jobs if args.experiment in experiment_names() else None
+    todo, in_run = split_in_run(pending(exp.jobs, args.results), args.results, built_in)
     n_var = sum(bool(j.runtime) for j in exp.jobs)
     n_todo_var = sum(bool(j.runtime) for j in todo)
     what = f"{len(exp.jobs) - n_var} runs" + (
         f" and {n_var} inference-only variants" if n_var else ""
     )
     left = f"{len(todo) - n_todo_var} runs and {n_todo_var} variants" if n_var else f"{len(todo)}"
+    done = len(exp.jobs) - len(todo) - len(in_run)
     print(
-        f"{exp.name} [{exp.profile} profile]: {what}, {len(exp.jobs) - len(todo)} "
+        f"{exp.name} [{exp.profile} profile]: {what}, {done} "
         f"done or running, {left} to run with the {args.executor} executor"
     )
+    if in_run:
+        print(
+            f"{len(in_run)} variants are evaluated by their runs right after training: "
+            "not submitted as jobs of their own"
+        )
+    opts = _slurm_options(args, todo) if args.executor in ("slurm", "submitit-local") else None
     if args.dry_run:
         from mp1bench.runner.cost import describe
 
@@ -60,21 +69,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if not todo:
         return 0
-    if args.executor in ("slurm", "submitit-local"):
-        cpus, mem_gb = slurm.default_resources(todo)
-        opts = slurm.SlurmOptions(
-            partition=args.partition,
-            time_min=args.time,
-            gpus=args.gpus,
-            cpus=args.cpus or cpus,
-            mem_gb=args.mem_gb or (mem_gb if args.cpus is None else 4.0 * args.cpus),
-            array_parallelism=args.array_parallelism,
-            signal_delay_s=args.signal_delay,
-            extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
-        )
+    if args.executor in ("local", "debug"):  # refused before any run starts
+        for job in {(j.spec.profile, j.spec.train.get("precision")): j for j in todo}.values():
+            training_device(job.spec, args.device)
+    if opts is not None:
         folder = results_root(args.results) / "slurm" / exp.name
         cluster = "slurm" if args.executor == "slurm" else "local"
-        handles = slurm.submit_slurm(todo, args.results, args.data, folder, opts, cluster)
+        handles = slurm.submit_slurm(
+            todo, args.results, args.data, folder, opts, cluster, args.device
+        )
         ids = sorted({str(h.job_id).split("_")[0] for h in handles})
         print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
         if args.wait or cluster == "local":
@@ -83,10 +86,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             return 1 if any(o["status"] == "failed" for o in outcomes) else 0
         return 0
     if args.executor == "debug":
-        outcomes = executors.run_debug(todo, args.results, args.data)
+        outcomes = executors.run_debug(todo, args.results, args.data, args.device)
     else:
         try:
-            outcomes = executors.run_local(todo, args.results, args.data, args.jobs)
+            outcomes = executors.run_local(
+                todo, args.results, args.data, args.jobs, device=args.device
+            )
         except executors.SweepStopped as exc:
             print(f"mp1bench: sweep stopped by {exc}", file=sys.stderr)
             return 3
@@ -95,6 +100,37 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
     _print_status(exp, args.results)
     return 1 if failed else 0
+
+
+def _slurm_options(args: argparse.Namespace, todo: list) -> Any:
+    """Return the SlurmOptions of `todo`'s array tasks (the profile's GPUs, CPUs and memory,
+    the cost model's time limit unless given) and print them in one line."""
+    from mp1bench.runner import slurm
+    from mp1bench.runner.cost import time_limit
+
+    cpus, mem_gb, gpus = slurm.default_resources(todo)
+    minutes, basis = (args.time, "--time") if args.time else time_limit(todo, args.results)
+    if minutes is None:
+        minutes, basis = DEFAULT_TIME_MIN, f"the default: {basis}; a longer run requeues"
+    opts = slurm.SlurmOptions(
+        partition=args.partition,
+        time_min=minutes,
+        gpus=gpus if args.gpus is None else args.gpus,
+        cpus=args.cpus or cpus,
+        mem_gb=args.mem_gb or (mem_gb if args.cpus is None else 4.0 * args.cpus),
+        array_parallelism=args.array_parallelism,
+        signal_delay_s=args.signal_delay,
+        extra=dict(kv.split("=", 1) for kv in args.slurm_extra),
+        fit_time=not args.time,
+    )
+    print(
+        f"slurm: one array task per run: {opts.gpus} GPU, {opts.cpus} CPUs, {opts.mem_gb:g} GB, "
+        f"time limit {opts.time_min} min ({basis})"
+    )
+    return opts
+
+
+DEFAULT_TIME_MIN = 600  # a Slurm job's minutes when nothing has been measured
 
 
 def _result(handle) -> dict:
@@ -161,8 +197,24 @@ def add_sweep_and_status(sub: Any) -> None:
         p.add_argument("--dry-run", action="store_true", help="print what would run")
         p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
         p.add_argument("--partition", help="slurm: partition (default: the cluster's)")
-        p.add_argument("--time", type=int, default=600, help="slurm: minutes per job")
-        p.add_argument("--gpus", type=int, default=0, help="slurm: GPUs per run (default 0)")
+        p.add_argument(
+            "--time",
+            type=int,
+            default=None,
+            help="slurm: minutes per job (default: the cost model's, with margin; else 600)",
+        )
+        p.add_argument(
+            "--gpus",
+            type=int,
+            default=None,
+            help="slurm: GPUs per run (default: 1 at a full-scale profile, paper or released)",
+        )
+        p.add_argument(
+            "--device",
+            choices=["auto", "cpu", "cuda"],
+            default="auto",
+            help="train.device of every run (cpu lets a full-scale profile train on CPUs)",
+        )
         p.add_argument(
             "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
         )

@@ -43,6 +43,12 @@ class Profile:
     reduced: bool = True  # a smaller scale than the paper's, whose numbers are not comparable
 
     @property
+    def full_scale(self) -> bool:
+        """Return True for a profile at the paper's scale (paper, released): it trains on a
+        GPU (one per run on Slurm by default; on a CPU only when device=cpu is given)."""
+        return not self.reduced
+
+    @property
     def is_paper(self) -> bool:
         """Return True for the paper's own protocol (no deviations from its text)."""
         return not self.deviations

@@ -244,15 +244,37 @@ def runtime_variants(spec: RunSpec) -> dict[str, tuple[str, ...]]:
     every built-in experiment whose grid holds `spec` at the spec's profile: the variants a run
     evaluates right after training, while its weights are in memory. Raises UserError if two
     experiments give one variant name different settings."""
-    out: dict[str, tuple[str, ...]] = {}
+    found = _variant_cells(spec.profile, [spec.task], [spec.method], [spec.seed])
+    return found.get(spec.run_id, {})
+
+
+def in_run_variants(profile: str) -> dict[str, dict[str, tuple[str, ...]]]:
+    """Return {run_id: runtime_variants(spec)} of every run at `profile` that has any (one
+    expansion per built-in experiment, not one per run). Raises UserError as runtime_variants."""
+    return _variant_cells(profile)
+
+
+def _variant_cells(
+    profile: str,
+    tasks: list[str] | None = None,
+    methods: list[str] | None = None,
+    seeds: list[int] | None = None,
+) -> dict[str, dict[str, tuple[str, ...]]]:
+    """Return {run_id: {variant: runtime}} of the inference-only cells of every built-in
+    experiment at `profile` (filtered as `expand`); UserError for a variant name given two
+    settings for one run."""
+    out: dict[str, dict[str, tuple[str, ...]]] = {}
     for name in experiment_names():
-        exp = expand(name, [spec.task], [spec.method], [spec.seed], profile=spec.profile)
-        for job in exp.jobs:
-            if not job.runtime or job.spec.run_id != spec.run_id:
+        grids = load_experiment(name).get("grid", [])
+        if not any(v.get("runtime") for g in grids for v in g.get("variants", [])):
+            continue  # no inference-only cell: nothing to expand
+        for job in expand(name, tasks, methods, seeds, profile=profile).jobs:
+            if not job.runtime:
                 continue
-            if out.setdefault(job.variant, job.runtime) != job.runtime:
+            mine = out.setdefault(job.spec.run_id, {})
+            if mine.setdefault(job.variant, job.runtime) != job.runtime:
                 raise UserError(
-                    f"variant {job.variant!r} has settings {out[job.variant]} and {job.runtime}"
+                    f"variant {job.variant!r} has settings {mine[job.variant]} and {job.runtime}"
                 )
     return out
 

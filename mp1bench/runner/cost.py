@@ -11,6 +11,7 @@ the method's mean over its other tasks, else the full episode length.
 
 from __future__ import annotations
 
+import json
 import math
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Mapping
@@ -19,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.config import TrainConfig, apply_overrides
+from mp1bench.profiles import load_profile
 from mp1bench.store import RECORDS, read_json, read_jsonl, results_root
 from mp1bench.train import eval_epochs
 
@@ -33,9 +35,10 @@ class Calibration:
     runs: int = 0
 
 
-def calibrate(results: str | Path | None = None) -> Calibration:
+def calibrate(results: str | Path | None = None, device: str | None = None) -> Calibration:
     """Return the calibration of every finished run under <results>/runs that recorded its
-    evaluation env steps (runs of older versions did not, and are skipped)."""
+    evaluation env steps (runs of older versions did not, and are skipped); with `device`
+    ("cuda", "cpu"), of the runs that trained on that kind of device only."""
     sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0, 0.0])
     per_task: dict[tuple[str, str, str], list[float]] = defaultdict(lambda: [0.0, 0.0])
     cal = Calibration()
@@ -47,6 +50,8 @@ def calibrate(results: str | Path | None = None) -> Calibration:
         except Exception:  # a corrupt record calibrates nothing
             continue
         if not evals or any("steps" not in e for e in evals):
+            continue
+        if device and str(summ.get("device", "cpu")).split(":")[0] != device:
             continue
         key = (summ["method"], summ["profile"])
         eval_s = sum(float(e["eval_s"]) for e in evals)
@@ -107,9 +112,9 @@ def estimate(jobs: Iterable[Any], cal: Calibration, windows_per_demo: int = 200)
     return {"per_method": per, "total": total, "uncalibrated": sorted(missing)}
 
 
-def format_estimate(cost: dict, cal: Calibration) -> str:
-    """Return the lines `sweep --dry-run` prints for an estimate()."""
-    lines = [f"cost (single-thread hours, calibrated on {cal.runs} finished runs here):"]
+def format_estimate(cost: dict, cal: Calibration, unit: str = "single-thread hours") -> str:
+    """Return the lines `sweep --dry-run` prints for an estimate() in `unit`."""
+    lines = [f"cost ({unit}, calibrated on {cal.runs} finished runs here):"]
     for name, r in [*sorted(cost["per_method"].items()), ("total", cost["total"])]:
         lines.append(
             f"  {name:12s} {int(r['runs']):4d} runs  train {r['train_h']:7.2f} h  "
@@ -212,22 +217,87 @@ def format_sweep_cost(cost: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def describe(profile: str, jobs: list[Any], results: str | Path | None = None) -> str:
-    """Return the compute estimate of `jobs` at `profile`: calibrated on this machine's finished
-    runs of the same profile when there are any, else from a `latency --train` measurement."""
-    cal = calibrate(results)
+@dataclass
+class Timings:
+    """What a profile's runs cost here: `basis` (what was measured, where), `format(jobs)`
+    the estimate's lines, `hours(job)` one run's hours (None: nothing measured on the
+    profile's device, `format` then says what to run)."""
+
+    basis: str
+    format: Callable[[list[Any]], str]
+    hours: Callable[[Any], float] | None = None
+
+
+def timings(profile: str, results: str | Path | None = None) -> Timings:
+    """Return the Timings of `profile`: this machine's finished runs of it (on a GPU for a
+    full-scale profile), else a `latency --train` measurement on its device, else none."""
+    full = load_profile(profile).full_scale
+    cal = calibrate(results, device="cuda" if full else None)
     if any(p == profile for _m, p in cal.step_s):
-        return format_estimate(estimate(jobs, cal), cal)
-    size = "paper" if profile == "paper" else "cpu"
-    found = sorted((results_root(results) / "latency").glob(f"*_{size}.json"))
+        unit = "GPU hours" if full else "single-thread hours"
+        return Timings(
+            f"{cal.runs} finished runs here{' on a GPU' if full else ''}",
+            lambda jobs: format_estimate(estimate(jobs, cal), cal, unit),
+            lambda job: estimate([job], cal)["total"]["total_h"],
+        )
+    size = "paper" if full else "cpu"
+    pattern = f"{'cuda' if full else '*'}_{size}.json"
+    found = sorted((results_root(results) / "latency").glob(pattern))
     rows = [r for r in (read_json(found[-1]) if found else []) if r.get("train_step_ms")]
     if not rows:
-        return f"cost: run `mp1bench latency --size {size} --train` first to estimate compute"
-    cost = estimate_sweep_cost(
-        jobs,
-        {r["method"]: r["train_step_ms"] for r in rows},
-        {r["method"]: episode_seconds(r["median_ms"], 3, ENV_STEP_MS) for r in rows},
-        lambda j: math.ceil(j.spec.train["n_demos"] * 200 / j.spec.train["batch_size"]),
-        device=rows[0].get("device_name", ""),
+        gpu = " --device cuda` on a GPU node (or `make gpu-check`)" if full else "`"
+        hint = (
+            f"cost: no {'GPU ' if full else ''}timings for the {profile} profile yet (no run of "
+            f"it finished here{' on a GPU' if full else ''}, no latency --train measurement): "
+            f"run `mp1bench latency --size {size} --train{gpu} first to estimate compute"
+        )
+        return Timings("nothing measured", lambda _jobs: hint)
+
+    def cost(jobs: list[Any]) -> dict[str, Any]:
+        return estimate_sweep_cost(
+            jobs,
+            {r["method"]: r["train_step_ms"] for r in rows},
+            {r["method"]: episode_seconds(r["median_ms"], 3, ENV_STEP_MS) for r in rows},
+            lambda j: math.ceil(j.spec.train["n_demos"] * 200 / j.spec.train["batch_size"]),
+            device=rows[0].get("device_name", ""),
+        )
+
+    return Timings(
+        f"latency --train on {rows[0].get('device_name') or rows[0].get('device')}",
+        lambda jobs: format_sweep_cost(cost(jobs)),
+        lambda job: cost([job])["total"]["total_h"],
     )
-    return format_sweep_cost(cost)
+
+
+def describe(profile: str, jobs: list[Any], results: str | Path | None = None) -> str:
+    """Return the compute estimate of `jobs` at `profile` (see `timings`)."""
+    return timings(profile, results).format(jobs)
+
+
+#: Slurm time limit = the longest run's estimate x MARGIN + SETUP_MIN (demos, envs, start-up).
+MARGIN = 1.5
+SETUP_MIN = 15
+
+
+def time_limit(jobs: list[Any], results: str | Path | None = None) -> tuple[int | None, str]:
+    """Return (minutes, basis) of a Slurm time limit that fits every training job of `jobs`:
+    the longest one's estimate (`timings`) x MARGIN + SETUP_MIN; (None, why) when a profile
+    of them has no timings on its device yet."""
+    longest, sources = 0.0, []
+    for profile in sorted({j.spec.profile for j in jobs}):
+        t = timings(profile, results)
+        if t.hours is None:
+            return None, f"no timings for the {profile} profile on its device yet"
+        costs: dict[tuple[str, ...], float] = {}
+        for job in (j for j in jobs if j.spec.profile == profile and not j.runtime):
+            train = json.dumps(dict(job.spec.train), sort_keys=True)
+            key = (job.spec.method, job.spec.task, train)  # seeds of one cell cost the same
+            if key not in costs:
+                costs[key] = t.hours(job)
+        longest = max([longest, *costs.values()])
+        sources.append(t.basis)
+    minutes = math.ceil(longest * 60 * MARGIN + SETUP_MIN)
+    return (
+        minutes,
+        f"longest run {longest:.2f} h x {MARGIN} + {SETUP_MIN} min; {', '.join(sources)}",
+    )

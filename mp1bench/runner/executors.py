@@ -19,10 +19,11 @@ from typing import Any
 import submitit
 from tqdm.auto import tqdm
 
-from mp1bench.runner import Job
+from mp1bench.runner import Job, gpus
 from mp1bench.runner.lock import RunBusy, run_lock
 from mp1bench.store import RunDir, write_json
 from mp1bench.train import Preempted, Trainer
+from mp1bench.train.steps import training_device
 
 log = logging.getLogger(__name__)
 
@@ -38,17 +39,20 @@ class RunJob(submitit.helpers.Checkpointable):
         data: str | Path | None,
         threads: int = 0,
         raise_errors: bool = False,
+        device: str = "auto",
     ) -> None:
         self.job = job
         self.results = str(results) if results is not None else None
         self.data = str(data) if data is not None else None
         self.threads = threads
         self.raise_errors = raise_errors
+        self.device = device  # train.device: "cpu" lets a full-scale profile train on a CPU
 
     def __call__(self) -> dict[str, Any]:
 
         spec = self.job.spec
         threads = [f"num_threads={self.threads}"] if self.threads else []
+        threads += [f"device={self.device}"] if self.device != "auto" else []
         run = RunDir.of(spec.run_id, self.results)
         out: dict[str, Any] = {"run_id": spec.run_id, "variant": self.job.variant}
         where = {"results": self.results, "data": self.data, "progress": False}
@@ -57,6 +61,7 @@ class RunJob(submitit.helpers.Checkpointable):
                 # an inference-only variant of a run not trained yet trains it first (which
                 # evaluates the variant); the base run never trains under the variant's settings
                 if not self.job.runtime or not run.done:
+                    training_device(spec, self.device)
                     Trainer(spec, runtime=threads, **where)()
                 if self.job.runtime:
                     Trainer(spec, runtime=[*self.job.runtime, *threads], **where).reevaluate(
@@ -80,8 +85,10 @@ class RunJob(submitit.helpers.Checkpointable):
         return out
 
 
-def _run_in_process(job: Job, results: Any, data: Any, threads: int) -> dict[str, Any]:
-    return RunJob(job, results, data, threads)()
+def _run_in_process(
+    job: Job, results: Any, data: Any, threads: int, device: str = "auto"
+) -> dict[str, Any]:
+    return RunJob(job, results, data, threads, device=device)()
 
 
 class SweepStopped(RuntimeError):
@@ -108,9 +115,15 @@ def _stop_requests() -> Iterator[dict[str, int]]:
 
 
 def run_local(
-    jobs: list[Job], results: Any, data: Any, n_jobs: int = 1, progress: bool = True
+    jobs: list[Job],
+    results: Any,
+    data: Any,
+    n_jobs: int = 1,
+    progress: bool = True,
+    device: str = "auto",
 ) -> list[dict[str, Any]]:
-    """Run jobs one after another (n_jobs=1) or in n_jobs processes with their own threads.
+    """Run jobs one after another (n_jobs=1) or in n_jobs processes with their own threads,
+    each pinned to one of the visible GPUs in turn (`runner.gpus.deal`).
 
     SIGTERM or SIGINT lets the runs in flight checkpoint, starts no new run and raises
     SweepStopped once they have stopped."""
@@ -120,9 +133,9 @@ def run_local(
             for job in tqdm(jobs, desc="sweep", disable=not progress):
                 if stop:
                     break
-                out.append(RunJob(job, results, data)())
+                out.append(RunJob(job, results, data, device=device)())
         else:
-            out = _run_pool(jobs, results, data, n_jobs, progress, stop)
+            out = _run_pool(jobs, results, data, n_jobs, progress, stop, device)
     finished = sum(o.get("status") == "done" for o in out)
     if stop:
         raise SweepStopped(stop["signal"], out, len(jobs) - finished)
@@ -130,13 +143,23 @@ def run_local(
 
 
 def _run_pool(
-    jobs: list[Job], results: Any, data: Any, n_jobs: int, progress: bool, stop: dict[str, int]
+    jobs: list[Job],
+    results: Any,
+    data: Any,
+    n_jobs: int,
+    progress: bool,
+    stop: dict[str, int],
+    device: str = "auto",
 ) -> list[dict[str, Any]]:
     threads = max(1, (os.cpu_count() or 1) // n_jobs)
     ctx = mp.get_context("spawn")
+    slots = ctx.Queue()
+    for gpu in gpus.deal(n_jobs, gpus.visible_gpus()):
+        slots.put(gpu)
     out: list[dict[str, Any]] = []
-    with cf.ProcessPoolExecutor(n_jobs, mp_context=ctx) as pool:
-        futures = [pool.submit(_run_in_process, j, results, data, threads) for j in jobs]
+    pool_args = {"mp_context": ctx, "initializer": gpus.pin_worker, "initargs": (slots,)}
+    with cf.ProcessPoolExecutor(n_jobs, **pool_args) as pool:
+        futures = [pool.submit(_run_in_process, j, results, data, threads, device) for j in jobs]
         forwarded = False
         bar = tqdm(total=len(futures), desc="sweep", disable=not progress)
         pending = set(futures)
@@ -157,6 +180,8 @@ def _run_pool(
     return out
 
 
-def run_debug(jobs: list[Job], results: Any, data: Any) -> list[dict[str, Any]]:
+def run_debug(
+    jobs: list[Job], results: Any, data: Any, device: str = "auto"
+) -> list[dict[str, Any]]:
     """Run jobs in this process, raising the first error (for debugging a plugin)."""
-    return [RunJob(j, results, data, raise_errors=True)() for j in jobs]
+    return [RunJob(j, results, data, raise_errors=True, device=device)() for j in jobs]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import re
 import subprocess
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +15,7 @@ import submitit
 
 from mp1bench.config import did_you_mean
 from mp1bench.errors import UserError
+from mp1bench.profiles import load_profile
 from mp1bench.runner import Job
 from mp1bench.runner.executors import RunJob
 
@@ -31,6 +32,9 @@ class SlurmOptions:
     array_parallelism: int = 64
     signal_delay_s: int = 90
     extra: dict[str, Any] = field(default_factory=dict)
+    # time_min came from the cost model: lowered to the partition's limit rather than refused
+    # (a run that outlives its task requeues from its checkpoint)
+    fit_time: bool = False
 
 
 @dataclass(frozen=True)
@@ -117,13 +121,20 @@ def cluster_nodes() -> list[NodeKind]:
     return parse_sinfo(out.stdout) if out.returncode == 0 else []
 
 
-def default_resources(jobs: list[Job]) -> tuple[int, float]:
-    """Return (CPUs, GB of memory) one array task of `jobs` needs by default: the runs' torch
-    threads (1 at the smoke and cpu profiles; 4 when a profile leaves it to torch) and 4 GB
-    per CPU."""
+def default_resources(jobs: list[Job]) -> tuple[int, float, int]:
+    """Return (CPUs, GB of memory, GPUs) one array task of `jobs` needs by default: the runs'
+    torch threads (1 at the smoke and cpu profiles; 4 when a profile leaves it to torch), 4 GB
+    per CPU, and one GPU when a run is of a full-scale profile (paper, released)."""
     threads = max((int(j.spec.train.get("num_threads", 0)) for j in jobs), default=0)
     cpus = threads if threads > 0 else 4
-    return cpus, 4.0 * cpus
+    gpus = int(any(load_profile(p).full_scale for p in {j.spec.profile for j in jobs}))
+    return cpus, 4.0 * cpus, gpus
+
+
+def partition_minutes(opts: SlurmOptions, nodes: list[NodeKind]) -> float:
+    """Return the time limit of the partition `opts` asks for (inf when unknown)."""
+    part = opts.partition or next((n.partition for n in nodes if n.default), None)
+    return max((n.max_min for n in nodes if n.partition == part), default=math.inf)
 
 
 def max_array_size() -> int:
@@ -147,13 +158,18 @@ def submit_slurm(
     folder: Path,
     opts: SlurmOptions,
     cluster: str = "slurm",
+    device: str = "auto",
 ) -> list[submitit.Job]:
-    """Submit jobs as Slurm job arrays (chunks no larger than the array limit) and return them;
-    `cluster="local"` runs them through submitit's local executor instead (same code path)."""
+    """Submit jobs as Slurm job arrays (chunks no larger than the array limit), each run with
+    train.device `device`, and return them; `cluster="local"` runs them through submitit's
+    local executor instead (same code path)."""
     if not jobs:
         return []
     if cluster == "slurm":
-        check_request(opts, cluster_nodes())
+        nodes = cluster_nodes()
+        if opts.fit_time:
+            opts = replace(opts, time_min=int(min(opts.time_min, partition_minutes(opts, nodes))))
+        check_request(opts, nodes)
     executor = submitit.AutoExecutor(folder=folder, cluster=cluster)
     params: dict[str, Any] = {"timeout_min": opts.time_min, "name": "mp1bench"}
     if opts.gpus:
@@ -179,7 +195,8 @@ def submit_slurm(
     for i in range(0, len(jobs), chunk):
         with executor.batch():
             handles = [
-                executor.submit(RunJob(j, results, data, opts.cpus)) for j in jobs[i : i + chunk]
+                executor.submit(RunJob(j, results, data, opts.cpus, device=device))
+                for j in jobs[i : i + chunk]
             ]
         submitted.extend(handles)
     return submitted

@@ -100,3 +100,33 @@ def pending(jobs: list[Job], results: str | Path | None) -> list[Job]:
             seen.add(key)
             out.append(job)
     return out
+
+
+def split_in_run(
+    todo: list[Job],
+    results: str | Path | None,
+    built_in: list[Job] | None = None,
+) -> tuple[list[Job], list[Job]]:
+    """Return (to submit, evaluated in-run) of pending jobs `todo`: an inference-only variant
+    that its run evaluates right after training (`runtime_variants`) is no job of its own
+    while that run is to train here or is training now; the others are submitted.
+    `built_in`: the jobs of the built-in experiment `todo` comes from (each of its variants is
+    one of its runs' `runtime_variants`), which spares expanding every experiment again."""
+    from mp1bench.runner import in_run_variants
+
+    if built_in is not None:
+        cells: dict[str, dict[str, tuple[str, ...]]] = {}
+        for job in (j for j in built_in if j.runtime):
+            cells.setdefault(job.spec.run_id, {})[job.variant] = job.runtime
+    else:
+        cells = {}
+        for profile in {j.spec.profile for j in todo if j.runtime}:
+            cells.update(in_run_variants(profile))
+    training = {j.spec.run_id for j in todo if not j.runtime}
+    submit, in_run = [], []
+    for job in todo:
+        run_id = job.spec.run_id
+        evaluated = cells.get(run_id, {}).get(job.variant) == job.runtime
+        by_run = run_id in training or is_locked(RunDir.of(run_id, results).weights)
+        (in_run if job.runtime and evaluated and by_run else submit).append(job)
+    return submit, in_run

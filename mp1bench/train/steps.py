@@ -12,10 +12,11 @@ import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
-from mp1bench.config import TrainConfig
+from mp1bench.config import RunSpec, TrainConfig
 from mp1bench.errors import UserError
 from mp1bench.loggers import NullLogger
 from mp1bench.nn.ema import EMA
+from mp1bench.profiles import load_profile
 from mp1bench.rng import rng_states
 
 
@@ -43,6 +44,24 @@ def choose_device(name: str) -> torch.device:
     if name == "cuda" and not torch.cuda.is_available():
         raise UserError("device=cuda asked for, but torch sees no CUDA device")
     return torch.device(name)
+
+
+def training_device(spec: RunSpec, name: str) -> torch.device:
+    """Return the device run `spec` trains on with train.device=`name`. Raises UserError when
+    a full-scale profile would fall back to the CPU without device=cpu asked for (hours per
+    epoch at 255M parameters), for precision tf32 or bf16 on a CPU (fp32 there), or as
+    choose_device."""
+    device = choose_device(name)
+    precision = spec.train.get("precision", "fp32")
+    if device.type == "cpu" and name != "cpu" and load_profile(spec.profile).full_scale:
+        raise UserError(
+            f"profile {spec.profile} is full scale and torch sees no CUDA device here: train "
+            "it on a GPU node (Slurm: --gpus 1, this profile's default) or give device=cpu to "
+            "train on the CPU anyway"
+        )
+    if device.type == "cpu" and precision != "fp32":
+        raise UserError(f"train.precision={precision} needs a CUDA device; on a CPU use fp32")
+    return device
 
 
 def _floats(logs: dict[str, Any]) -> dict[str, float]:

@@ -40,6 +40,9 @@ ID_IF_SET = {"id_if_set": True}
 """Field metadata: the field is part of the run_id only when it differs from its default (a
 setting added after runs were recorded leaves their run ids as they are)."""
 
+PRECISIONS = ("fp32", "tf32", "bf16")
+"""The values of train.precision (mp1bench.nn.precision applies them)."""
+
 
 def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str, Any]]:
     """Return (path, data) of the built-in `<folder>/<name>.toml` or of the file `name` if it
@@ -161,6 +164,9 @@ class TrainConfig:
     betas: tuple[float, float] = (0.95, 0.999)
     weight_decay: float = 1e-6
     fused_optimizer: bool = True  # torch's fused AdamW (equal to rounding, not bitwise)
+    # fp32 | tf32 (TF32 matmuls and convolutions, GPUs from Ampere on) | bf16 (autocast for the
+    # nets; targets and losses in fp32); TF32 is off unless asked; in the run id when not fp32
+    precision: str = field(default="fp32", metadata=ID_IF_SET)
     warmup_steps: int = 500
     schedule_epochs: int = 0  # cosine schedule length in epochs; 0 means `epochs`
     ema_power: float = 0.75
@@ -243,6 +249,7 @@ class TrainConfig:
         check_range("train", "episode_length", self.episode_length, 0, 10**6)
         check_choice("train", "success_rule", self.success_rule, ("task", "released"))
         check_choice("train", "device", self.device, ("auto", "cpu", "cuda"))
+        check_choice("train", "precision", self.precision, PRECISIONS)
         check_choice(
             "train", "inference_path", self.inference_path, ("plain", "fast", "compile", "graph")
         )

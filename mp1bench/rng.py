@@ -37,8 +37,17 @@ def set_rng_states(ckpt: dict[str, Any]) -> None:
     if "py_rng" in ckpt:
         version, state, gauss = ckpt["py_rng"]
         random.setstate((version, tuple(state), gauss))
-    if "cuda_rng" in ckpt and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+    set_cuda_rng_states(ckpt.get("cuda_rng", []))
+
+
+def set_cuda_rng_states(states: list[torch.Tensor]) -> None:
+    """Restore the saved CUDA generators on the GPUs there are now, one per visible GPU: with
+    fewer GPUs than saved the extra states are dropped, with more (or a checkpoint made on a
+    CPU) the others keep their seeded state; on a CPU-only machine nothing is restored."""
+    if not torch.cuda.is_available():
+        return
+    for device, state in enumerate(states[: torch.cuda.device_count()]):
+        torch.cuda.set_rng_state(state.cpu(), device)
 
 
 @contextmanager

@@ -42,6 +42,8 @@ def select_gl_backend() -> str:
     os.environ.setdefault("LP_NUM_THREADS", "1")
     current = os.environ.get("MUJOCO_GL")
     if current:
+        if current.lower() == "egl":
+            follow_job_gpu()
         return current.lower()
     if "mujoco" in sys.modules:
         log.warning("mujoco was imported before MUJOCO_GL was chosen; rendering may fail")
@@ -55,7 +57,58 @@ def select_gl_backend() -> str:
         log.warning("neither libEGL nor libOSMesa could be loaded: %s", _INSTALL_HINT)
         return ""
     os.environ["MUJOCO_GL"] = backend
+    if backend == "egl":
+        follow_job_gpu()
     return backend
+
+
+def job_gpu() -> str | None:
+    """Return the index of the GPU this job was given: the first of SLURM_STEP_GPUS or
+    SLURM_JOB_GPUS (the node's indices Slurm assigned), else the first of CUDA_VISIBLE_DEVICES
+    when it is a number; None when no GPU is assigned (or only UUIDs name it)."""
+    for key in ("SLURM_STEP_GPUS", "SLURM_JOB_GPUS", "CUDA_VISIBLE_DEVICES"):
+        first = os.environ.get(key, "").split(",")[0].strip()
+        if first.isdigit():
+            return first
+    return None
+
+
+def follow_job_gpu() -> None:
+    """Set MUJOCO_EGL_DEVICE_ID (unless set) to the job's GPU, so that EGL renders on it, not
+    on another job's GPU or a software device (EGL lists the node's GPUs whatever
+    CUDA_VISIBLE_DEVICES says)."""
+    gpu = job_gpu()
+    if gpu is not None:
+        os.environ.setdefault("MUJOCO_EGL_DEVICE_ID", gpu)
+
+
+_SOFTWARE = ("llvmpipe", "softpipe", "swrast", "software")
+
+
+def check_renderer(renderer: str) -> None:
+    """Raise UserError (one line, naming the fix) when a job with a GPU renders through EGL on
+    a software rasteriser (`renderer`: the GL_RENDERER string): silently many times slower."""
+    gpu = job_gpu()
+    if gpu is None or os.environ.get("MUJOCO_GL", "").lower() != "egl":
+        return
+    if any(word in renderer.lower() for word in _SOFTWARE):
+        raise UserError(
+            f"EGL renders on the CPU ({renderer}) although this job has GPU {gpu}: install the "
+            "NVIDIA EGL library on the node (libEGL_nvidia.so.0, package libnvidia-gl-<driver>)"
+            ", or set MUJOCO_EGL_DEVICE_ID to the GPU's EGL index, or MUJOCO_GL=osmesa to "
+            "render on the CPU knowingly"
+        )
+
+
+def gl_renderer(renderer: Any) -> str:
+    """Return the GL_RENDERER string of a mujoco.Renderer's context ("" if unreadable)."""
+    try:
+        renderer._gl_context.make_current()
+        from OpenGL import GL
+
+        return GL.glGetString(GL.GL_RENDERER).decode()
+    except Exception:  # no context, no PyOpenGL: nothing to judge by
+        return ""
 
 
 def import_mujoco() -> Any:
@@ -139,6 +192,8 @@ class DepthCamera:
             ) from exc
         finally:
             model.vis.quality.offsamples = before
+        if job_gpu() is not None:
+            check_renderer(gl_renderer(self._renderer))
         self._renderer.enable_depth_rendering()
 
     def render(self, data: Any, box: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:

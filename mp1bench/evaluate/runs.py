@@ -16,6 +16,7 @@ from mp1bench.config import RunSpec, TrainConfig, to_dict
 from mp1bench.data.demos import eval_seed
 from mp1bench.errors import UserError
 from mp1bench.evaluate.rollout import rollout
+from mp1bench.nn.precision import precision_flags
 from mp1bench.profiles import configs_of
 from mp1bench.store import RunDir, append_jsonl, read_jsonl
 
@@ -96,17 +97,18 @@ class RunEvaluator:
             )
         start = time.perf_counter()
         try:
-            result = rollout(
-                envs,
-                model.act,
-                seeds,
-                self.cfg.n_obs_steps,
-                self.info.success_rule,
-                self.device,
-                progress=self.progress,
-                tail=self.cfg.n_obs_steps if self.cfg.success_rule == "released" else None,
-                video=self.cfg.eval_video,
-            )
+            with precision_flags(self.cfg.precision):  # TF32 as the run trained, never by default
+                result = rollout(
+                    envs,
+                    model.act,
+                    seeds,
+                    self.cfg.n_obs_steps,
+                    self.info.success_rule,
+                    self.device,
+                    progress=self.progress,
+                    tail=self.cfg.n_obs_steps if self.cfg.success_rule == "released" else None,
+                    video=self.cfg.eval_video,
+                )
         finally:
             if path != "plain":
                 model.disable_fast_inference()
@@ -133,6 +135,19 @@ def close(envs: list[Any]) -> None:
         env.close()
 
 
+NOT_IN_NUMBERS = ("num_threads", "device", "inference_path", "logger", "eval_video")
+"""TrainConfig fields that change where, how fast or with what side output a run goes, never
+its recorded numbers: variant reuse ignores them (a Slurm run carries num_threads and device
+that a variant's settings, rebuilt from the spec, lack)."""
+
+
+def numbers_settings(pcfg: Any, cfg: TrainConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Return (policy settings, train settings) that change an evaluation's numbers: all of
+    the policy's (NFE, DDIM steps, ...), the train config less NOT_IN_NUMBERS."""
+    train = {k: v for k, v in to_dict(cfg).items() if k not in NOT_IN_NUMBERS}
+    return to_dict(pcfg), train
+
+
 def evaluate_variants(
     run: RunDir, model: Any, pcfg: Any, evaluator: RunEvaluator, variants: dict[str, tuple]
 ) -> list[str]:
@@ -143,13 +158,16 @@ def evaluate_variants(
     give the same record)."""
     spec, epochs = evaluator.spec, evaluator.cfg.epochs
     final = [r for r in run.read_evals() if r["epoch"] == epochs]
-    own = (to_dict(pcfg), to_dict(evaluator.cfg))
+    own = numbers_settings(pcfg, evaluator.cfg)
     for name, runtime in variants.items():
         path = run.extra_evals / f"{name}.jsonl"
         if read_jsonl(path):
             continue
         v_pcfg, v_cfg = configs_of(spec, list(runtime))
-        if final and (to_dict(v_pcfg), to_dict(v_cfg)) == own:
+        # the run's own place and pace (device, threads, inference path, logger, videos)
+        keep = {k: getattr(evaluator.cfg, k) for k in NOT_IN_NUMBERS}
+        v_cfg = dataclasses.replace(v_cfg, **keep)
+        if final and numbers_settings(v_pcfg, v_cfg) == own:
             rec = {**final[0], "reused": "final evaluation"}
         else:
             rec = evaluate_as(model, v_pcfg, evaluator.under(v_cfg))

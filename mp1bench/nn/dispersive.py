@@ -6,6 +6,8 @@ import math
 
 import torch
 
+from mp1bench.nn.precision import at_least_fp32, in_fp32
+
 SCALES = ("batch_max", "batch_max_detached", "none")
 """How distances are scaled before the exponential:
 - `batch_max`: divided by the batch's largest distance, whose gradient is kept (MP1's release);
@@ -19,9 +21,14 @@ def dispersive_loss(
     """Return log mean_ij exp(-D_ij / tau) over all B^2 pairs of a batch (B, ...), D_ij the
     squared l2 distance of the flattened features, scaled as `scale` says (see SCALES).
 
-    Finite when all features are equal (the maximum is clamped away from zero).
+    Finite when all features are equal (the maximum is clamped away from zero); computed in
+    fp32 even under autocast.
     """
-    z = features.flatten(1)
+    with in_fp32(features):
+        return _dispersive(at_least_fp32(features.flatten(1)), tau, scale)
+
+
+def _dispersive(z: torch.Tensor, tau: float, scale: str) -> torch.Tensor:
     b = z.shape[0]
     sq = (z * z).sum(1)
     dist = (sq[:, None] + sq[None, :] - 2.0 * z @ z.T).clamp_min(0.0)

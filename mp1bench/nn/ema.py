@@ -27,12 +27,17 @@ class EMA:
 
     @torch.no_grad()
     def update(self, model: nn.Module) -> float:
-        """Blend `model` into the average; return the decay used."""
+        """Blend `model` into the average (one fused multi-tensor kernel per operation, not
+        one launch per tensor; the same numbers as a loop of mul_ and add_); return the decay
+        used. Reads nothing back from the device."""
         decay = ema_decay(self.step, self.power, self.max_value)
-        for avg, new in zip(self.model.parameters(), model.parameters()):
-            avg.mul_(decay).add_(new.detach(), alpha=1.0 - decay)
-        for avg, new in zip(self.model.buffers(), model.buffers()):
-            avg.copy_(new)
+        avg = list(self.model.parameters())
+        if avg:
+            torch._foreach_mul_(avg, decay)
+            torch._foreach_add_(avg, [p.detach() for p in model.parameters()], alpha=1.0 - decay)
+        buffers = list(self.model.buffers())
+        if buffers:
+            torch._foreach_copy_(buffers, list(model.buffers()))
         self.step += 1
         return decay
 

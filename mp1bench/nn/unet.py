@@ -161,5 +161,8 @@ class ConditionalUnet1D(nn.Module):
             for block in blocks:
                 x = block(x, film)
             x = upsample(x)
-        out = self.final(x).transpose(1, 2)
+        # in the input's dtype: under autocast (train.precision=bf16) the net computes in
+        # bfloat16 while what the losses see stays fp32 (a no-op at fp32)
+        out = self.final(x).transpose(1, 2).to(sample.dtype)
+        features = [f.to(sample.dtype) for f in features]
         return (out, features) if return_features else out

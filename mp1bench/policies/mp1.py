@@ -14,6 +14,7 @@ from torch.func import jvp
 
 from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
 from mp1bench.nn.dispersive import SCALES, dispersive_loss
+from mp1bench.nn.precision import at_least_fp32, in_fp32
 from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
 from mp1bench.policy import Shapes
 
@@ -86,7 +87,9 @@ def meanflow_target(
 
     u, dudt, aux = jvp(fn, (z, t, r), (v, torch.ones_like(t), torch.zeros_like(r)), has_aux=True)
     gap = (t - r).reshape(-1, *([1] * (z.dim() - 1)))
-    return u, (v - gap * dudt).detach(), aux
+    with in_fp32(u):  # a bf16 net's outputs: the target (and the loss on u) in fp32
+        u, dudt = at_least_fp32(u), at_least_fp32(dudt)
+        return u, (v - gap * dudt).detach(), aux
 
 
 def adaptive_loss(u: torch.Tensor, target: torch.Tensor, power: float, eps: float) -> torch.Tensor:
@@ -155,7 +158,8 @@ class MeanFlow:
             return self.net(z_, self.times(r_, t_), cond, return_features=True)
 
         u, target, features = meanflow_target(u_fn, z, r, t, v_tilde)
-        mf = adaptive_loss(u, target, cfg.adaptive_power, cfg.adaptive_eps)
+        with in_fp32(u):
+            mf = adaptive_loss(u, target, cfg.adaptive_power, cfg.adaptive_eps)
         logs = {"loss_meanflow": mf.detach(), "mse": (u - target).detach().pow(2).mean()}
         total = mf
         if cfg.dispersive and cfg.dispersive_weight and features:

@@ -16,6 +16,7 @@ from mp1bench.config import RunSpec, TrainConfig
 from mp1bench.errors import UserError
 from mp1bench.loggers import NullLogger
 from mp1bench.nn.ema import EMA
+from mp1bench.nn.precision import autocast, precision_flags
 from mp1bench.profiles import load_profile
 from mp1bench.rng import rng_states
 
@@ -103,47 +104,75 @@ class Loop:
     t0: float = 0.0
     due: set[int] = field(default_factory=set)  # epochs still to evaluate
     envs: list[Any] = field(default_factory=list)
+    precision: str = "fp32"  # train.precision: fp32 | tf32 | bf16 (mp1bench.nn.precision)
 
     def wall(self) -> float:
         return time.perf_counter() - self.t0
 
     def checkpoint(self, epoch: int) -> dict[str, Any]:
-        return {
-            "policy": self.policy.state_dict(),
-            "ema": self.ema.state_dict(),
-            "optimizer": self.opt.state_dict(),
-            "scheduler": self.sched.state_dict(),
-            **rng_states(),
-            "epoch": epoch,
-            "step": self.step,
-            "wall_s": self.wall(),
-        }
+        """Return the loop's state at the end of `epoch`, every tensor on the CPU (a plain
+        torch.load reads it on a machine without a GPU)."""
+        return host_copy(
+            {
+                "policy": self.policy.state_dict(),
+                "ema": self.ema.state_dict(),
+                "optimizer": self.opt.state_dict(),
+                "scheduler": self.sched.state_dict(),
+                **rng_states(),
+                "epoch": epoch,
+                "step": self.step,
+                "wall_s": self.wall(),
+            }
+        )
+
+
+def host_copy(state: Any) -> Any:
+    """Return `state` (dicts, lists, tuples of tensors and plain values) with every tensor
+    copied to the CPU (CPU tensors as they are)."""
+    if isinstance(state, torch.Tensor):
+        return state.detach().cpu()
+    if isinstance(state, dict):
+        return {k: host_copy(v) for k, v in state.items()}
+    if isinstance(state, list | tuple):
+        return type(state)(host_copy(v) for v in state)
+    return state
+
+
+LOG_EVERY = 50
+"""Steps between reads of the training logs from the device when a logger is on (one host
+synchronisation per interval; none per step)."""
 
 
 def train_epoch(
     loop: Loop, batches: Iterable[dict[str, torch.Tensor]], device: torch.device, epoch: int
 ) -> float:
-    """Train one epoch of `batches`, advancing `loop.step`; return the mean loss. The losses
-    stay on the device until the epoch ends (one host synchronisation per epoch, not per
-    step); a non-finite loss raises NonFiniteLoss before anything of the epoch is
-    checkpointed."""
+    """Train one epoch of `batches` at `loop.precision`, advancing `loop.step`; return the mean
+    loss. The losses stay on the device until the epoch ends (one host synchronisation per
+    epoch, and with a logger one per LOG_EVERY steps; none per step); a non-finite loss raises
+    NonFiniteLoss before anything of the epoch is checkpointed."""
     policy, opt, sched, logger = loop.policy, loop.opt, loop.sched, loop.logger
     policy.train()
     log_steps = not isinstance(logger, NullLogger)
     policy.diagnostics = log_steps
     losses, first = [], loop.step
-    for batch in batches:
-        batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
-        loss, logs = policy.compute_loss(batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        sched.step()
-        loop.ema.update(policy)
-        loop.step += 1
-        losses.append(loss.detach())
-        if log_steps:
-            logger.log_train(loop.step, {**_floats(logs), "lr": sched.get_last_lr()[0]})
+    pending: list[tuple[int, dict[str, Any], float]] = []
+    with precision_flags(loop.precision):
+        for batch in batches:
+            batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+            with autocast(loop.precision, device):
+                loss, logs = policy.compute_loss(batch)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            loop.ema.update(policy)
+            loop.step += 1
+            losses.append(loss.detach())
+            if log_steps:
+                pending.append((loop.step, logs, sched.get_last_lr()[0]))
+                if len(pending) >= LOG_EVERY:
+                    _flush(logger, pending)
+    _flush(logger, pending)
     values = torch.stack(losses).cpu().double().numpy()
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
@@ -152,3 +181,16 @@ def train_epoch(
             "lower the learning rate or check the data"
         )
     return float(np.mean(values))
+
+
+def _flush(logger: Any, pending: list[tuple[int, dict[str, Any], float]]) -> None:
+    """Log the buffered steps (step, logs, lr), their tensors read in one transfer; empty it."""
+    where = [(i, k) for i, (_, logs, _) in enumerate(pending) for k, v in logs.items()]
+    where = [(i, k) for i, k in where if isinstance(pending[i][1][k], torch.Tensor)]
+    tensors = [pending[i][1][k].detach().float().reshape(()) for i, k in where]
+    rows = [dict(logs) for _, logs, _ in pending]
+    for (i, k), value in zip(where, torch.stack(tensors).tolist() if tensors else []):
+        rows[i][k] = value
+    for (step, _, lr), row in zip(pending, rows):
+        logger.log_train(step, {**_floats(row), "lr": lr})
+    pending.clear()

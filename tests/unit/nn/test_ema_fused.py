@@ -1,0 +1,54 @@
+"""The EMA update: fused multi-tensor kernels, the same numbers as the per-tensor loop."""
+
+import copy
+
+import torch
+from torch import nn
+from torch.utils._python_dispatch import TorchDispatchMode
+
+from mp1bench.nn.ema import EMA, ema_decay
+
+
+class Ops(TorchDispatchMode):
+    """Counts the aten ops run under it, by name."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.names: list[str] = []
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        self.names.append(func.overloadpacket.__name__)
+        return func(*args, **(kwargs or {}))
+
+
+def model() -> nn.Module:
+    torch.manual_seed(0)
+    return nn.Sequential(nn.Linear(5, 7), nn.BatchNorm1d(7), nn.Linear(7, 3))
+
+
+def test_fused_update_equals_the_loop_bitwise():
+    net = model()
+    ema, ref = EMA(net), copy.deepcopy(net)
+    for step in range(6):
+        with torch.no_grad():
+            for p in net.parameters():
+                p.add_(torch.randn_like(p))
+            net[1].running_mean.add_(1.0)
+        decay = ema_decay(step)
+        with torch.no_grad():  # the update as a loop over tensors (the code before fusion)
+            for avg, new in zip(ref.parameters(), net.parameters()):
+                avg.mul_(decay).add_(new, alpha=1.0 - decay)
+            for avg, new in zip(ref.buffers(), net.buffers()):
+                avg.copy_(new)
+        assert ema.update(net) == decay
+        for a, b in zip(ema.model.state_dict().values(), ref.state_dict().values()):
+            assert torch.equal(a, b)
+
+
+def test_one_kernel_per_operation_not_one_per_tensor():
+    net = model()
+    ema = EMA(net)
+    with Ops() as ops:
+        ema.update(net)
+    assert ops.names.count("_foreach_mul_") == 1 and ops.names.count("_foreach_add_") == 1
+    assert "mul_" not in ops.names and "add_" not in ops.names and "copy_" not in ops.names

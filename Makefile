@@ -14,7 +14,7 @@ GPUS ?=
 DRY_RUN ?=
 SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run)
 
-.PHONY: venv test test-fast lint demo bench bench-run-cost clean table1 ablations curves scaling scaling-sweep
+.PHONY: venv test test-fast lint demo bench bench-run-cost gpu-check clean table1 ablations curves scaling scaling-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -67,6 +67,12 @@ bench: $(STAMP)
 BASELINE ?= HEAD~1
 bench-run-cost: $(STAMP)
 	$(PY) benchmarks/run_cost.py --baseline $(BASELINE) --weights results --whole mp1 dp3
+
+# On a GPU node, in under 10 minutes: the CUDA tests, a paper-size latency table (saved where
+# the sweep's cost model reads it), 300 paper-profile training steps per method in fp32, tf32
+# and bf16, an EGL render; one Markdown file. Without CUDA: what it can, and what it skipped.
+gpu-check: $(STAMP)
+	$(PY) benchmarks/gpu_check.py --out results/gpu_check.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

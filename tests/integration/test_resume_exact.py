@@ -30,8 +30,9 @@ def _cli(args, **kw):
 
 
 def _train_args(results, data_root, method="mp1", task=TASK):
+    # on the CPU even where a GPU is visible: GPU kernels are not bitwise deterministic
     return ["train", method, task, "--profile", "smoke", "--results", str(results),
-            "--data", str(data_root)]  # fmt: skip
+            "--data", str(data_root), "--runtime", "device=cpu"]  # fmt: skip
 
 
 def _untimed(records):

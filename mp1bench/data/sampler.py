@@ -67,6 +67,7 @@ class WindowDataset(Dataset):
         if episodes is not None and any(not 0 <= e < store.n_episodes for e in episodes):
             raise UserError(f"episode index out of range 0..{store.n_episodes - 1}: {episodes}")
         self.store = store
+        self._on_device: dict[str, torch.Tensor] | None = None  # set by to_device
         self.horizon = horizon
         self.n_obs_steps = n_obs_steps
         self.indices = window_indices(
@@ -80,9 +81,36 @@ class WindowDataset(Dataset):
     def __len__(self) -> int:
         return len(self.indices)
 
-    def batch(self, rows: np.ndarray | Sequence[int]) -> dict[str, torch.Tensor]:
+    def to_device(self, device: torch.device | str, share: float = 0.25) -> bool:
+        """Keep the arrays and the window table on `device` when they take at most `share` of
+        its free memory (batches are then gathered there: the same values, no copy from the
+        host per step); return whether they moved (never to the CPU: no free memory known)."""
+        device = torch.device(device)
+        arrays = {k: self.store.arrays[k] for k in ("point_cloud", "agent_pos", "action")}
+        need = sum(a.nbytes for a in arrays.values()) + self.indices.nbytes
+        if need > share * free_bytes(device):
+            return False
+        self._on_device = {
+            k: torch.as_tensor(np.ascontiguousarray(a)).to(device) for k, a in arrays.items()
+        }
+        self._on_device["indices"] = torch.as_tensor(self.indices).to(device)
+        return True
+
+    def batch(self, rows: np.ndarray | Sequence[int] | torch.Tensor) -> dict[str, torch.Tensor]:
         """Return the windows `rows` stacked, exactly as a DataLoader would collate them, in
-        one gather per array instead of one `__getitem__` per window."""
+        one gather per array instead of one `__getitem__` per window (on the dataset's device
+        after `to_device`)."""
+        held = self._on_device
+        if held is not None:
+            if not isinstance(rows, torch.Tensor):
+                rows = torch.as_tensor(np.asarray(rows, dtype=np.int64))
+            idx = held["indices"][rows.to(held["indices"].device)]
+            obs = idx[:, : self.n_obs_steps]
+            return {
+                "point_cloud": held["point_cloud"][obs],
+                "agent_pos": held["agent_pos"][obs],
+                "action": held["action"][idx],
+            }
         idx = self.indices[np.asarray(rows, dtype=np.int64)]
         arrays = self.store.arrays
         obs = idx[:, : self.n_obs_steps]
@@ -97,7 +125,11 @@ class WindowDataset(Dataset):
         `DataLoader(self, batch_size, shuffle=True, generator=generator)`, which draws its
         workers' base seed from the generator and then one permutation."""
         torch.empty((), dtype=torch.int64).random_(generator=generator)  # DataLoader's base seed
-        order = torch.randperm(len(self), generator=generator).numpy()
+        order: Any = torch.randperm(len(self), generator=generator)
+        if self._on_device is not None:  # one copy to the device per epoch, none per batch
+            order = order.to(self._on_device["indices"].device)
+        else:
+            order = order.numpy()
         for first in range(0, len(order), batch_size):
             yield self.batch(order[first : first + batch_size])
 
@@ -110,6 +142,13 @@ class WindowDataset(Dataset):
             "agent_pos": torch.from_numpy(np.ascontiguousarray(arrays["agent_pos"][obs_idx])),
             "action": torch.from_numpy(np.ascontiguousarray(arrays["action"][idx])),
         }
+
+
+def free_bytes(device: torch.device) -> int:
+    """Return the free memory of a CUDA `device` in bytes (0 for any other device)."""
+    if device.type != "cuda":
+        return 0
+    return int(torch.cuda.mem_get_info(device)[0])
 
 
 def split_episodes(

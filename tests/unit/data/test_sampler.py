@@ -3,8 +3,10 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
+from mp1bench.data import sampler
 from mp1bench.data.sampler import WindowDataset, fit_arrays, split_episodes, window_indices
 from mp1bench.data.store import EpisodeStore
 
@@ -65,3 +67,25 @@ def test_epoch_batches_equal_a_shuffled_dataloader():
         assert a.keys() == b.keys()
         for key in a:
             assert torch.equal(a[key], b[key]) and a[key].dtype == b[key].dtype
+
+
+def tiny_dataset():
+    return WindowDataset(tiny_store(), horizon=4, n_obs_steps=2, n_action_steps=3, pad_after=3)
+
+
+def test_held_on_the_device_gives_the_same_batches(monkeypatch):
+    host = list(tiny_dataset().epoch(3, torch.Generator().manual_seed(7)))
+    monkeypatch.setattr(sampler, "free_bytes", lambda device: 10**9)  # a device with room
+    held = tiny_dataset()
+    assert held.to_device("cpu")  # the CPU stands in for the GPU
+    ours = list(held.epoch(3, torch.Generator().manual_seed(7)))
+    assert len(ours) == len(host) > 1
+    for a, b in zip(ours, host):
+        for key in a:
+            assert torch.equal(a[key], b[key]) and a[key].dtype == b[key].dtype
+
+
+@pytest.mark.parametrize("free, moved", [(0, False), (1000, False), (10**6, True)])
+def test_held_only_when_it_fits(monkeypatch, free, moved):
+    monkeypatch.setattr(sampler, "free_bytes", lambda device: free)  # needs 4 x ~300 B
+    assert tiny_dataset().to_device("meta") is moved

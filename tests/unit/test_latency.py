@@ -170,8 +170,8 @@ def test_estimate_sweep_cost():
         device="test cpu",
     )
     mp1 = cost["per_method"]["mp1"]
-    assert mp1["runs"] == 2 and mp1["train_steps"] == 2 * 16 * 60
-    assert mp1["train_h"] == pytest.approx(2 * 16 * 60 * 0.1 / 3600)
+    assert mp1["runs"] == 2 and mp1["train_steps"] == 2 * 17 * 60  # epochs 0 .. 16
+    assert mp1["train_h"] == pytest.approx(2 * 17 * 60 * 0.1 / 3600)
     assert mp1["eval_episodes"] == 2 * 5 * 10  # epochs 0, 4, 8, 12, 16
     assert mp1["eval_h"] == pytest.approx(100 * 36 / 3600)
     assert cost["per_method"]["dp3"]["eval_h"] == pytest.approx(50 * 360 / 3600)

@@ -225,7 +225,7 @@ class Timings:
 
     basis: str
     format: Callable[[list[Any]], str]
-    hours: Callable[[Any], float] | None = None
+    hours: Callable[[Any], float | None] | None = None  # None: the job's method not measured
 
 
 def timings(profile: str, results: str | Path | None = None) -> Timings:
@@ -238,7 +238,7 @@ def timings(profile: str, results: str | Path | None = None) -> Timings:
         return Timings(
             f"{cal.runs} finished runs here{' on a GPU' if full else ''}",
             lambda jobs: format_estimate(estimate(jobs, cal), cal, unit),
-            lambda job: estimate([job], cal)["total"]["total_h"],
+            lambda job: _hours(estimate([job], cal), "uncalibrated"),
         )
     size = "paper" if full else "cpu"
     pattern = f"{'cuda' if full else '*'}_{size}.json"
@@ -265,8 +265,13 @@ def timings(profile: str, results: str | Path | None = None) -> Timings:
     return Timings(
         f"latency --train on {rows[0].get('device_name') or rows[0].get('device')}",
         lambda jobs: format_sweep_cost(cost(jobs)),
-        lambda job: cost([job])["total"]["total_h"],
+        lambda job: _hours(cost([job]), "unmeasured"),
     )
+
+
+def _hours(cost: Mapping[str, Any], unknown: str) -> float | None:
+    """Return an estimate's total hours, None when its method had no timing (`unknown`)."""
+    return None if cost[unknown] else cost["total"]["total_h"]
 
 
 def describe(profile: str, jobs: list[Any], results: str | Path | None = None) -> str:
@@ -293,7 +298,10 @@ def time_limit(jobs: list[Any], results: str | Path | None = None) -> tuple[int 
             train = json.dumps(dict(job.spec.train), sort_keys=True)
             key = (job.spec.method, job.spec.task, train)  # seeds of one cell cost the same
             if key not in costs:
-                costs[key] = t.hours(job)
+                hours = t.hours(job)
+                if hours is None:
+                    return None, f"no timings of {job.spec.method} at the {profile} profile yet"
+                costs[key] = hours
         longest = max([longest, *costs.values()])
         sources.append(t.basis)
     minutes = math.ceil(longest * 60 * MARGIN + SETUP_MIN)

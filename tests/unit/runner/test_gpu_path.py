@@ -85,6 +85,8 @@ def test_the_time_limit_comes_from_gpu_timings_only(tmp_path, monkeypatch):
     assert minutes == -(-(steps * 3.6e-3 / 60) * MARGIN // 1) + SETUP_MIN
     assert "1 finished runs here on a GPU" in why
     assert "GPU hours, calibrated on 1 finished runs" in describe("paper", todo, tmp_path)
+    dp3 = jobs("paper", ("dp3",))[:1]  # a method not timed yet: no limit made up for it
+    assert time_limit(todo + dp3, tmp_path) == (None, "no timings of dp3 at the paper profile yet")
 
 
 def test_dry_run_of_a_paper_sweep_on_slurm(tmp_path, capsys):

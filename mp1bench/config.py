@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -52,6 +53,8 @@ def load_named_toml(kind: str, name: str, folder: Path) -> tuple[Path, dict[str,
         raise UserError(f"{kind} {path} is a folder, not a TOML file")
     if not path.exists():
         raise UserError(did_you_mean(kind, name, [p.stem for p in folder.glob("*.toml")]))
+    if not path.is_file():  # a FIFO or device would block the read
+        raise UserError(f"{kind} {path} is not a regular file")
     try:
         return path, tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -96,9 +99,14 @@ def apply_overrides(base: T, overrides: Iterable[str] | Mapping[str, Any], what:
         for update, label in updates:
             cfg = _merge_one(base, cfg, update, label, name)
     try:
-        return OmegaConf.to_object(cfg)  # type: ignore[return-value]
+        out = OmegaConf.to_object(cfg)
     except OmegaConfBaseException as exc:
         raise UserError(f"bad config for {name}: {str(exc).splitlines()[0]}") from exc
+    for f in dataclasses.fields(out):  # type: ignore[arg-type]
+        value = getattr(out, f.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise UserError(f"{name}.{f.name}={value} must be a finite number")
+    return out  # type: ignore[return-value]
 
 
 def _merge_one(base: Any, cfg: Any, update: Any, label: str, name: str) -> Any:
@@ -259,6 +267,19 @@ class TrainConfig:
     def pad_after_steps(self) -> int:
         """Return the sampler's pad_after (resolving -1 to n_action_steps - 1)."""
         return self.n_action_steps - 1 if self.pad_after < 0 else self.pad_after
+
+
+def eval_epochs(cfg: TrainConfig) -> list[int]:
+    """Return the epochs evaluated: those `eval_epochs` lists, or if it is empty 0, eval_every,
+    2 eval_every, ...; and with `eval_last` the last one too.
+
+    Epoch indices run from 0 to `cfg.epochs` inclusive: epochs=1000 evaluates 0, 200, ...,
+    1000 (six evaluations at paper scale); the released code's loop (epochs=1004, eval_last
+    off) evaluates the same six epochs and trains four more.
+    """
+    every = max(1, cfg.eval_every)
+    epochs = set(cfg.eval_epochs) or set(range(0, cfg.epochs + 1, every))
+    return sorted(epochs | {cfg.epochs} if cfg.eval_last else epochs)
 
 
 @dataclass(frozen=True)

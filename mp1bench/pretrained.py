@@ -31,7 +31,7 @@ def weights_record(spec: RunSpec, policy: torch.nn.Module, pcfg: Any) -> dict[st
 
     return {
         "schema": WEIGHTS_SCHEMA,
-        "ema": policy.state_dict(),
+        "ema": {k: v.detach().cpu() for k, v in policy.state_dict().items()},  # CPU-loadable
         "spec": to_dict(spec),
         "shapes": dataclasses.asdict(policy.shapes),
         "policy_config": to_dict(pcfg),

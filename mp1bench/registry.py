@@ -58,7 +58,7 @@ class Registry:
                         f"{self.kind} {name!r} ({ep.value}) failed to import: "
                         f"{type(exc).__name__}: {exc}"
                     ) from exc
-        raise UserError(unknown_name_message(self.kind, name, self.names()))
+        raise UserError(did_you_mean(self.kind, name, self.names()))
 
 
 def refresh() -> None:
@@ -82,11 +82,6 @@ def _load(ep: metadata.EntryPoint, contract: str = "") -> Any:
     from mp1bench import contract as checks  # imports torch: only once a plugin is used
 
     return getattr(checks, contract)(ep, obj)
-
-
-def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
-    """Return a one-line message for an unknown name (config.did_you_mean)."""
-    return did_you_mean(kind, name, known)
 
 
 POLICIES = Registry(POLICY_GROUP, "policy", "check_policy")

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from mp1bench.config import did_you_mean
 from mp1bench.envs.base import PointCloudEnv, TaskInfo
 from mp1bench.envs.render import import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
-from mp1bench.registry import unknown_name_message
 from tasks.adroit_experts import AdroitPlanner
 
 select_gl_backend()  # before anything imports mujoco: MuJoCo reads MUJOCO_GL at import
@@ -141,7 +141,7 @@ class AdroitSuite:
         rows = _catalogue()
         task = self.aliases.get(task, task)
         if task not in rows:
-            raise UserError(unknown_name_message("Adroit task", task, list(rows)))
+            raise UserError(did_you_mean("Adroit task", task, list(rows)))
         return rows[task]
 
     def make_env(self, task: str, seed: int, num_points: int) -> AdroitPointCloudEnv:

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import re
 import tomllib
+import warnings
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mp1bench.config import did_you_mean
 from mp1bench.envs.base import PointCloudEnv, TaskInfo
 from mp1bench.envs.render import import_mujoco, select_gl_backend
 from mp1bench.errors import UserError
-from mp1bench.registry import unknown_name_message
+
+# Meta-World's scripted experts warn on every clipped action: known noise, not the user's
+warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning)
 
 select_gl_backend()  # before anything imports mujoco: MuJoCo reads MUJOCO_GL at import
 
@@ -134,7 +138,7 @@ class MetaWorldExpert:
 
         self.task = task
         if name is not None and name not in EXPERTS:
-            raise UserError(unknown_name_message(f"{task} expert", name, list(EXPERTS)))
+            raise UserError(did_you_mean(f"{task} expert", name, list(EXPERTS)))
         self.policy = EXPERTS[name]() if name else ENV_POLICY_MAP[f"{task}-v3"]()
 
     def __call__(self, env: Any, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -162,7 +166,7 @@ class MetaWorldSuite:
         if task not in rows:
             base = re.sub(r"-v\d$", "", task)
             hint = f" (write {base!r} without the version suffix)" if base in rows else ""
-            raise UserError(unknown_name_message("Meta-World task", task, list(rows)) + hint)
+            raise UserError(did_you_mean("Meta-World task", task, list(rows)) + hint)
         return rows[task]
 
     def make_env(self, task: str, seed: int, num_points: int) -> MetaWorldPointCloudEnv:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 
 from mp1bench.errors import UserError
 
@@ -29,9 +30,26 @@ def seed(text: str | int) -> int:
         seed = int(text)
     except ValueError:
         raise UserError(f"seed {text!r} is not an integer") from None
-    if seed < 0:
-        raise UserError(f"seed {seed} must be >= 0")
+    if not 0 <= seed < 2**32:
+        raise UserError(f"seed {seed} must lie in [0, 2**32 - 1] (numpy's seed range)")
     return seed
+
+
+def profile_names() -> str:
+    """Return "a | b | ..." of the built-in profiles (read from the folder: no import)."""
+    folder = Path(__file__).resolve().parent.parent / "profiles"
+    return " | ".join(sorted(p.stem for p in folder.glob("*.toml")))
+
+
+def at_least_one(text: str) -> int:
+    """Return an argument that counts something (--jobs) as an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise UserError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise UserError(f"{value} must be at least 1")
+    return value
 
 
 def add_roots(p: argparse.ArgumentParser, results: bool = True, data: bool = True) -> None:

@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from mp1bench.cli.common import Parser, split
+from mp1bench.cli.common import Parser, profile_names, split
 from mp1bench.errors import UserError
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
@@ -37,12 +37,16 @@ def _cmd_config(args: argparse.Namespace) -> int:
     from mp1bench.config import to_dict
     from mp1bench.profiles import resolve
 
-    task = args.task
+    task, chosen = args.task, ""
     if task is None:  # any task: the settings shown differ only by suite section
         from mp1bench.registry import all_suites
 
         suite = next(iter(all_suites().values()))
         task = suite.task_names()[0]
+        chosen = (
+            f" (no --task: the first task of the {suite.name} suite; the settings differ "
+            "between tasks only by their suite's profile section and task settings)"
+        )
     spec, pcfg, tcfg, prof = resolve(args.method, task, 0, args.profile, args.overrides)
     if args.json:
         out = {
@@ -56,7 +60,7 @@ def _cmd_config(args: argparse.Namespace) -> int:
         }
         print(json.dumps(out, indent=2))
         return 0
-    print(f"# {args.method} on {spec.task}, profile {prof.name}: {prof.description}")
+    print(f"# {args.method} on {spec.task}{chosen}, profile {prof.name}: {prof.description}")
     for line in prof.deviations:
         print(f"#   differs from the paper's text: {line}")
     print(f"# run id at seed 0: {spec.run_id}")
@@ -99,6 +103,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
     from mp1bench import registry
     from mp1bench.envs.show import figure_task, figure_tasks
+    from mp1bench.store import results_root
 
     if args.table1:
         names = [
@@ -112,7 +117,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
         if not args.task:
             raise UserError("show: name a TASK, or give --table1 for every Table-1 task")
         name = registry.find_task(args.task)[1].name
-        out = figure_task(name, args.points, Path(args.out or f"{name}.png"), args.seed)
+        default = results_root(args.results) / "reports" / "show" / f"{name}.png"
+        out = figure_task(name, args.points, Path(args.out or default), args.seed)
     print(f"wrote {out}")
     return 0
 
@@ -140,7 +146,9 @@ def add_config(sub: Any) -> None:
     )
     p.add_argument("method", help="a registered policy (mp1bench list policies)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="settings to change")
-    p.add_argument("--profile", default="cpu", help="profile name or TOML path (default: cpu)")
+    p.add_argument(
+        "--profile", default="cpu", help=f"{profile_names()} or a TOML path (default cpu)"
+    )
     p.add_argument("--task", help="task (its suite's profile section applies; default: the first)")
     p.add_argument("--json", action="store_true", help="print JSON instead of TOML-like lines")
     p.set_defaults(func=_cmd_config)
@@ -184,5 +192,9 @@ def add_show(sub: Any) -> None:
     p.add_argument("--points", type=int, default=512, help="cloud size (default 512)")
     p.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
     p.add_argument("--table1", action="store_true", help="every Table-1 task in one grid")
-    p.add_argument("--out", help="PNG to write (default TASK.png, or docs/tasks.png)")
+    p.add_argument(
+        "--out",
+        help="PNG to write (default <results>/reports/show/TASK.png; --table1: docs/tasks.png)",
+    )
+    p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
     p.set_defaults(func=_cmd_show)

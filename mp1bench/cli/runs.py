@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mp1bench.cli.common import add_roots, add_store_options, seed
+from mp1bench.cli.common import add_roots, add_store_options, profile_names, seed
 from mp1bench.errors import UserError
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
@@ -33,8 +33,9 @@ def _cmd_import_minari(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from mp1bench.profiles import configs_of, resolve, split_inference_only
+    from mp1bench.records.lock import RunBusy, run_lock
     from mp1bench.registry import get_policy_class
-    from mp1bench.runner.lock import RunBusy, run_lock
+    from mp1bench.runner import runtime_variants
     from mp1bench.store import RunDir
     from mp1bench.train import NonFiniteLoss, Preempted, train
     from mp1bench.train.steps import training_device
@@ -50,7 +51,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
         print(f"runtime settings (not part of the run id): {' '.join(runtime)}", flush=True)
     try:
         with run_lock(run.weights):  # the lock a sweep takes: one writer per run folder
-            summary = train(spec, results=args.results, data=args.data, runtime=runtime)
+            variants = runtime_variants(spec)  # the grids' inference-only cells of this run
+            summary = train(
+                spec, results=args.results, data=args.data, runtime=runtime, variants=variants
+            )
     except RunBusy as exc:
         raise UserError(f"run {spec.run_id} is being trained by another process ({exc})") from exc
     except NonFiniteLoss as exc:
@@ -59,6 +63,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
     except Preempted as exc:
         print(f"mp1bench: stopped: {exc}; run the same command again to resume", file=sys.stderr)
         return 3
+    except Exception as exc:  # a method's own bug (a plugin's compute_loss raising, ...)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        print(
+            f"mp1bench: run failed: {type(exc).__name__}: {first} (traceback in {run.error})",
+            file=sys.stderr,
+        )
+        return 1
     rates = ", ".join(
         f"{e}:{r:.2f}" for e, r in zip(summary["eval_epochs"], summary["success_rates"])
     )
@@ -141,7 +152,9 @@ def add_train(sub: Any) -> None:
     p.add_argument("method", help="a registered policy (mp1bench list policies)")
     p.add_argument("task", help="a task of an installed suite (mp1bench list tasks)")
     p.add_argument("--seed", type=int, default=0, help="training and evaluation seed (default 0)")
-    p.add_argument("--profile", default="smoke", help="smoke | cpu | paper | path/to/profile.toml")
+    p.add_argument(
+        "--profile", default="cpu", help=f"{profile_names()} or a TOML path (default cpu)"
+    )
     add_roots(p)
     p.add_argument(
         "--runtime",

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from mp1bench.cli.common import add_roots, seed, split
+from mp1bench.cli.common import add_roots, at_least_one, seed, split
 from mp1bench.errors import UserError
 
 # Imports of the harness sit inside the commands: `mp1bench --help` and a mistyped command
@@ -193,7 +193,9 @@ def add_sweep_and_status(sub: Any) -> None:
             help="where runs go: this machine (local), in-process raising errors (debug), "
             "Slurm job arrays, or submitit's local executor",
         )
-        p.add_argument("--jobs", type=int, default=1, help="local: parallel processes")
+        p.add_argument(
+            "--jobs", type=at_least_one, default=1, help="local: parallel processes (>= 1)"
+        )
         p.add_argument("--dry-run", action="store_true", help="print what would run")
         p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
         p.add_argument("--partition", help="slurm: partition (default: the cluster's)")

@@ -191,6 +191,9 @@ def _remove_store(path: Path) -> None:
     """Delete a stale store: renamed aside first, so a crash never leaves half of one."""
     import shutil
 
+    if path.is_symlink():  # a store linked from elsewhere: drop the link, never its target
+        path.unlink()
+        return
     aside = path.with_name(f".stale-{os.getpid()}-{path.name}")
     os.replace(path, aside)
     shutil.rmtree(aside)

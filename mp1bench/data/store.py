@@ -231,6 +231,12 @@ def check_store(store: EpisodeStore, points: int, agent_pos_dim: int, action_dim
         "action": store.arrays["action"].shape[-1],
     }
     wanted = {"point_cloud": points, "agent_pos": agent_pos_dim, "action": action_dim}
+    said = store.attrs.get("points")
+    if said is not None and said != shapes["point_cloud"]:
+        raise UserError(
+            f"demo store {store.path}: its meta says {said} points per cloud but its clouds "
+            f"hold {shapes['point_cloud']}; the store is corrupt"
+        )
     for key, size in shapes.items():
         if size != wanted[key]:
             what = "points per cloud" if key == "point_cloud" else f"{key} dims"

@@ -23,7 +23,7 @@ class TaskInfo:
 
     name: str
     suite: str
-    difficulty: str  # the suite's difficulty group (Table-1 groups: see report/paper_data)
+    difficulty: str  # the suite's difficulty group (Table-1 groups: see mp1bench/paper_data)
     in_table1: bool
     episode_length: int
     camera: str

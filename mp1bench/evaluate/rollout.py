@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from mp1bench.errors import UserError
 from mp1bench.video import EpisodeVideo
 
 ActFn = Callable[[dict[str, torch.Tensor], Sequence[torch.Generator]], torch.Tensor]
@@ -127,6 +128,7 @@ def rollout(
     tail: int | None = None,
     early_stop: bool = True,
     video: int = 0,
+    action_dim: int | None = None,
 ) -> EvalResult:
     """Run one episode per seed and return what happened.
 
@@ -160,7 +162,7 @@ def rollout(
             for ep in active:
                 if ep.video is not None:
                     ep.video.add(ep.steps, ep.env.render_rgb(), ep.history[-1]["point_cloud"])
-            actions = _act(act, active, device, result, len(envs) > 1)
+            actions = _act(act, active, device, result, len(envs) > 1, action_dim)
             for ep, chunk in zip(active, actions):
                 _run_chunk(ep, chunk, n_obs_steps, success_rule, early_stop, max_steps)
                 bar.update(int(ep.done))
@@ -177,7 +179,12 @@ def _start(env: Any, seed: int, n_obs_steps: int, tail: int | None) -> _Episode:
 
 
 def _act(
-    act: ActFn, active: list[_Episode], device: torch.device, result: EvalResult, batched: bool
+    act: ActFn,
+    active: list[_Episode],
+    device: torch.device,
+    result: EvalResult,
+    batched: bool,
+    action_dim: int | None = None,
 ) -> np.ndarray:
     """One policy call for every active episode; times it (and a batch-1 call beside it)."""
     windows = [stack_history(list(ep.history), device) for ep in active]
@@ -187,7 +194,31 @@ def _act(
         result.infer_ms.append(_timed(lambda: act(windows[0], [scratch]), device)[1])
     actions, ms = _timed(lambda: act(window, [ep.generator for ep in active]), device)
     (result.infer_ms_batch if batched else result.infer_ms).append(ms)
-    return actions.detach().cpu().numpy()
+    return check_actions(actions, len(active), action_dim)
+
+
+def check_actions(actions: Any, batch: int, action_dim: int | None = None) -> np.ndarray:
+    """Return the policy's actions for `batch` episodes as an array (batch, n, Da); raise
+    UserError (one line) unless they are a tensor of that shape with n >= 1 (Da = action_dim
+    when given) and every value finite (a policy's NaN is its bug, never a plain 0%)."""
+    shape = tuple(getattr(actions, "shape", ()))
+    dim_ok = action_dim is None or (len(shape) == 3 and shape[2] == action_dim)
+    if (
+        not isinstance(actions, torch.Tensor)
+        or len(shape) != 3
+        or shape[0] != batch
+        or 0 in shape
+        or not dim_ok
+    ):
+        raise UserError(
+            f"the policy returned actions of shape {shape} ({type(actions).__name__}) for "
+            f"{batch} episodes: expected a tensor (B={batch}, n_action_steps >= 1, "
+            f"action_dim{'=' + str(action_dim) if action_dim else ''})"
+        )
+    out = actions.detach().float().cpu().numpy()
+    if not np.isfinite(out).all():
+        raise UserError(f"the policy returned non-finite actions ({np.isnan(out).sum()} NaN)")
+    return out
 
 
 def _timed(fn: Callable[[], Any], device: torch.device) -> tuple[Any, float]:

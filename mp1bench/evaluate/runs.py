@@ -108,6 +108,7 @@ class RunEvaluator:
                     progress=self.progress,
                     tail=self.cfg.n_obs_steps if self.cfg.success_rule == "released" else None,
                     video=self.cfg.eval_video,
+                    action_dim=self.info.action_dim,
                 )
         finally:
             if path != "plain":

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mp1bench.report import paper, protocols, stats
+from mp1bench.records import protocols
+from mp1bench.report import paper, stats
 
 KEYS = ["group", "variant", "method", "task"]
 TABLE1_COUNTS = paper.TABLE1_COUNTS  # tasks per Table 1 column in the paper (layout.toml)

@@ -194,6 +194,28 @@ def _order_lines(main: pd.DataFrame) -> list[str]:
     ]
 
 
+def headline_table(main: pd.DataFrame) -> pd.DataFrame:
+    """Return the report's headline: per method its mean success over the tasks every method
+    has, beside the paper's 37-task average (what the README shows)."""
+    have = main[main.n_done > 0]
+    if not len(have):
+        return pd.DataFrame()
+    tasks = have.groupby("method")["task"].agg(set)
+    common = set.intersection(*tasks)
+    ours = have[have.task.isin(common)].groupby("method")["mean"].mean()
+    rows = []
+    for method, value in ours.sort_values(ascending=False).items():
+        theirs = paper.paper_value("table1", method, "average")
+        rows.append(
+            {
+                "Method": _label(method),
+                f"ours: mean over {len(common)} tasks (%)": f"{value:.1f}",
+                "paper: 37-task average (%)": f"{theirs[0]:.1f}" if theirs else "—",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def _correlation_lines(corr: dict[str, float]) -> list[str]:
     """Return the summary's lines on the rank correlations with the paper."""
     lines = []

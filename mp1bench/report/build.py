@@ -14,14 +14,15 @@ from typing import Any
 
 import pandas as pd
 
+from mp1bench.grid import load_experiment
+from mp1bench.records import protocols
 from mp1bench.report import aggregate as agg
 from mp1bench.report import beside_paper as bp
-from mp1bench.report import plots, protocols
+from mp1bench.report import plots
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 from mp1bench.report.figure_defs import FIGURES
 from mp1bench.report.table_defs import TABLES, dedup, label, main_tasks
-from mp1bench.runner import load_experiment
 from mp1bench.store import results_root as _root
 
 log = logging.getLogger(__name__)
@@ -121,6 +122,7 @@ def _build_standard(
 ) -> None:
     """Write the standard report (Table 1, ablations, figures) of `experiment` into out_dir."""
     df = collect(experiment, root, profile, seeds)
+    df.attrs["reference"] = exp.get("reference")  # the method tables test improvement of
     tasks = agg.per_task(df)
     (out_dir / "tables").mkdir(parents=True, exist_ok=True)
     tasks.to_csv(out_dir / "tables" / "cells.csv", index=False)
@@ -129,6 +131,12 @@ def _build_standard(
     lines = _header_lines(exp, df, main, corr)
     lines += _table_lines(df, tasks, root, exp.get("reference"), out_dir / "tables")
     lines += _figure_lines(df, tasks, points, corr, out_dir / "figures")
+    head = bp.headline_table(main)
+    if len(head):  # what the README shows (scripts/readme_results.py)
+        caption = tb.caption_of(
+            "Headline: mean success per method", agg.provenance(agg.main_rows(df))
+        )
+        tb.write_table(head, "headline", caption, out_dir / "tables")
     lines += _video_lines(df, out_dir)
     (out_dir / "REPORT.md").write_text("\n".join(lines))
 
@@ -156,13 +164,17 @@ def _table_lines(
 ) -> list[str]:
     """Write every declared table and those beside the paper; return their REPORT.md lines."""
     prov = agg.provenance(df)
-    made = {
-        t.name: (t.build(df, tasks), t.title, t.caption, t.provenance_cells(df)) for t in TABLES
-    }
+    # an experiment's report holds its own tables: a group table of a group it lacks is left
+    # out, and one whose every cell is missing is one line that says so
+    own = [t for t in TABLES if t.cells != "group" or (df.group == t.name).any()]
+    made = {t.name: (t.build(df, tasks), t.title, t.caption, t.provenance_cells(df)) for t in own}
     for tname, (table, title, extra) in _beside(df, tasks, root, reference).items():
         made[tname] = (table, title, extra, df)
     lines = ["## Tables", ""]
     for tname, (table, title, extra, cells) in made.items():
+        if len(cells) and (cells.state == "missing").all():
+            lines += [f"### {title}", "", f"No run of it is done yet ({len(cells)} cells).", ""]
+            continue
         caption = tb.caption_of(title, agg.provenance(cells) if len(cells) else prov, extra)
         tb.write_table(table, tname, caption, tdir)
         lines += [

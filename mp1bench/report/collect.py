@@ -9,11 +9,12 @@ from typing import Any
 import pandas as pd
 
 from mp1bench import registry
+from mp1bench.config import RunSpec
 from mp1bench.errors import UserError
-from mp1bench.report import protocols
-from mp1bench.report.paper import ABSENT_SUITES
-from mp1bench.runner import Job, MissingCell, expand
-from mp1bench.store import RunDir, read_json, read_jsonl
+from mp1bench.grid import Job, MissingCell, expand
+from mp1bench.paper_data import ABSENT_SUITES
+from mp1bench.records import RunRecords, protocols
+from mp1bench.store import read_json
 
 COLUMNS = [
     "group",
@@ -71,73 +72,70 @@ def _empty(**row: Any) -> dict[str, Any]:
     return base
 
 
-def _read_run(run: RunDir, runtime: dict[str, Any], variant: str) -> dict[str, Any]:
-    """Return the measured fields of one grid cell, or state "missing" with a reason."""
+def _read_run(
+    records: RunRecords, spec: RunSpec, runtime: dict[str, Any], variant: str
+) -> dict[str, Any]:
+    """Return the measured fields of one grid cell, or state "missing" with a reason (a
+    finished run without every evaluation its config implies is missing: never scored as
+    whole)."""
+    summ = records.summary()
     if runtime:
-        recs = read_jsonl(run.extra_evals / f"{variant}.jsonl")
-        if not recs:
-            reason = "not re-evaluated" if run.done else "base run not finished"
+        rec = records.variant(variant)
+        if rec is None:
+            reason = "not re-evaluated" if summ is not None else "base run not finished"
             return {"state": "missing", "detail": reason}
-        rec = recs[0]
-        summ = read_json(run.summary) if run.done else {}
-        rate = float(rec["success_rate"])
         return {
             "state": "done",
             "detail": f"re-evaluation {variant} at the final epoch",
-            "profile": summ.get("profile"),
-            "epochs": summ.get("epochs"),
-            "eval_episodes": len(rec.get("success", [])),
-            "eval_epochs": [rec.get("epoch")],
-            "success_rates": [rate],
-            "episodes": [list(rec.get("success", []))],
-            "success_steps": _success_steps(rec),
-            "top5": rate,
-            "final": rate,
-            "best": rate,
-            "infer_ms": rec.get("infer_ms_median"),
-            "nfe": rec.get("nfe"),
-            "n_params": summ.get("n_params"),
-            "profile_deviations": summ.get("profile_deviations", []),
+            "profile": summ.profile if summ else None,
+            "epochs": summ.epochs if summ else None,
+            "eval_episodes": rec.n,
+            "eval_epochs": [rec.epoch],
+            "success_rates": [rec.success_rate],
+            "episodes": [list(rec.success)],
+            "success_steps": list(rec.success_step),
+            "top5": rec.success_rate,
+            "final": rec.success_rate,
+            "best": rec.success_rate,
+            "infer_ms": rec.infer_ms_median,
+            "nfe": rec.nfe,
+            "n_params": summ.n_params if summ else None,
+            "profile_deviations": list(summ.profile_deviations) if summ else [],
         }
-    if not run.done:
+    if summ is None:
+        run = records.dir
         if run.error.exists():
             detail = "failed: " + str(read_json(run.error).get("error", ""))[:80]
         elif run.evals.exists():
-            detail = f"unfinished ({len(run.read_evals())} evaluations)"
+            detail = f"unfinished ({len(records.evaluations())} evaluations)"
         else:
             detail = "not run"
         return {"state": "missing", "detail": detail}
-    summ = read_json(run.summary)
-    evals = run.read_evals()
-    rates = [float(e["success_rate"]) for e in evals] or list(summ.get("success_rates", []))
+    state = records.state(spec)
+    if state.get("missing"):
+        lost = ", ".join(map(str, state["missing"]))
+        return {"state": "missing", "detail": f"incomplete: no evaluation of epochs {lost}"}
+    evals = records.evaluations()
+    rates = [e.success_rate for e in evals]
     return {
         "state": "done",
         "detail": "",
-        "profile": summ.get("profile"),
-        "epochs": summ.get("epochs"),
-        "eval_episodes": summ.get("eval_episodes"),
-        "eval_epochs": [int(e["epoch"]) for e in evals] or list(summ.get("eval_epochs", [])),
+        "profile": summ.profile,
+        "epochs": summ.epochs,
+        "eval_episodes": summ.eval_episodes,
+        "eval_epochs": [e.epoch for e in evals],
         "success_rates": rates,
-        "episodes": [list(e.get("success", [])) for e in evals],
-        "success_steps": _success_steps(evals[-1]) if evals else [],
+        "episodes": [list(e.success) for e in evals],
+        "success_steps": list(evals[-1].success_step),
         "top5": protocols.paper_top5(rates),
         "final": protocols.final(rates),
         "best": protocols.best(rates),
-        "infer_ms": summ.get("infer_ms_median"),
-        "nfe": summ.get("nfe"),
-        "n_params": summ.get("n_params"),
-        "profile_deviations": summ.get("profile_deviations", []),
-        "videos": [str(run.path / v) for v in evals[-1].get("videos", [])] if evals else [],
+        "infer_ms": summ.infer_ms_median,
+        "nfe": summ.nfe,
+        "n_params": summ.n_params,
+        "profile_deviations": list(summ.profile_deviations),
+        "videos": [str(records.dir.path / v) for v in evals[-1].videos],
     }
-
-
-def _success_steps(rec: dict[str, Any]) -> list[int | None]:
-    """Return an evaluation's success steps, None for every episode that is not a success
-    (records written before the rollout did so carry a step for a "final" task's episode
-    that succeeded mid-way and ended failing)."""
-    steps = list(rec.get("success_step", []))
-    success = list(rec.get("success", [])) or [True] * len(steps)
-    return [s if ok else None for s, ok in zip(steps, success)]
 
 
 def collect(
@@ -174,7 +172,8 @@ def _job_row(job: Job, results_root: str | Path | None) -> dict:
         **_task_meta(job.spec.task),
     )
     try:
-        measured = _read_run(RunDir.of(job.spec.run_id, results_root), runtime, job.variant)
+        records = RunRecords.of(job.spec.run_id, results_root)
+        measured = _read_run(records, job.spec, runtime, job.variant)
     except (UserError, KeyError, TypeError, ValueError) as exc:  # a corrupt record: its cell
         measured = {"state": "missing", "detail": f"failed: corrupt record ({exc})"[:160]}
     row.update({k: v for k, v in measured.items() if v is not None})

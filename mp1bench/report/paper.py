@@ -1,25 +1,22 @@
-"""The paper's published numbers and Table-1 layout, packaged data (paper_data/paper.csv,
-transcribed from its LaTeX tables, and paper_data/layout.toml)."""
+"""The paper's published numbers and Table-1 layout, read from the packaged data
+(mp1bench/paper_data: paper.csv, transcribed from its LaTeX tables, and layout.toml)."""
 
 from __future__ import annotations
 
 import math
-import tomllib
 from functools import lru_cache
 from pathlib import Path
 
 import pandas as pd
 
 from mp1bench.errors import UserError
+from mp1bench.paper_data import ABSENT_SUITES as ABSENT_SUITES  # re-exported: the report's view
+from mp1bench.paper_data import LAYOUT, PAPER_CSV
 
-DATA = Path(__file__).resolve().parent / "paper_data"
-PAPER_CSV = DATA / "paper.csv"
-LAYOUT = tomllib.loads((DATA / "layout.toml").read_text())
 TABLE1 = LAYOUT["table1"]
 TASK_COLUMNS: tuple[str, ...] = tuple(TABLE1["task_columns"])  # one task each
 GROUP_COLUMNS: tuple[str, ...] = tuple(TABLE1["group_columns"])  # a catalogue difficulty each
 TABLE1_COUNTS: dict[str, int] = dict(TABLE1["counts"])
-ABSENT_SUITES: dict[str, dict] = dict(TABLE1.get("absent_suites", {}))
 COLUMN_LABELS: dict[str, str] = dict(LAYOUT["labels"]["columns"])
 METHOD_LABELS: dict[str, str] = dict(LAYOUT["labels"]["methods"])
 NFE_TEXT: dict[str, str] = dict(LAYOUT.get("nfe_text", {}))

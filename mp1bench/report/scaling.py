@@ -12,16 +12,14 @@ from typing import Any
 import pandas as pd
 import scipy.stats as sps
 
-from mp1bench.config import TrainConfig, apply_overrides
+from mp1bench.config import TrainConfig, apply_overrides, eval_epochs
 from mp1bench.errors import UserError
+from mp1bench.grid import expand
+from mp1bench.records import RunRecords
 from mp1bench.report import plots
 from mp1bench.report import tables as tb
 from mp1bench.report.stats import wilson_interval
 from mp1bench.report.table_defs import label
-from mp1bench.runner import expand
-from mp1bench.runner.status import job_state
-from mp1bench.store import RunDir
-from mp1bench.train.steps import eval_epochs
 
 BUDGETS = (1000, 2000, 4000, 8000, 15000)
 """Training steps the budget table reads (each at the nearest evaluated step)."""
@@ -50,12 +48,13 @@ def eval_points(
             continue
         spec = job.spec
         cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
-        state = job_state(job, results_root)["state"]
-        run = RunDir.of(spec.run_id, results_root)
+        records = RunRecords.of(spec.run_id, results_root)
         try:
-            evals = sorted(run.read_evals(), key=lambda r: int(r["epoch"]))
+            state, evals = records.state(spec)["state"], records.evaluations()
         except UserError:
-            evals, state = [], "failed"
+            state, evals = "failed", []
+        if state in ("running", "partial"):  # a report is of the records, not of who runs
+            state = "part-way"
         base = {
             "group": job.group,
             "method": spec.method,
@@ -69,18 +68,18 @@ def eval_points(
             "evaluated": len(evals),
         }
         eval_s = 0.0
-        for rec in evals:
-            eval_s += float(rec.get("eval_s", 0.0))
-            success = list(rec.get("success", []))
+        for ev in evals:
+            eval_s += ev.eval_s
+            wall = ev.wall_s if ev.wall_s is not None else math.nan
             rows.append(
                 {
                     **base,
-                    "epoch": int(rec["epoch"]),
-                    "step": int(rec["step"]),
-                    "train_s": float(rec.get("wall_s", math.nan)) - eval_s,
-                    "success_rate": float(rec["success_rate"]),
-                    "k": int(sum(bool(s) for s in success)),
-                    "n": len(success),
+                    "epoch": ev.epoch,
+                    "step": ev.step,
+                    "train_s": wall - eval_s,
+                    "success_rate": ev.success_rate,
+                    "k": ev.k,
+                    "n": ev.n,
                 }
             )
         if not evals:
@@ -152,6 +151,35 @@ def budget_table(points: pd.DataFrame, methods: list[str], budgets=BUDGETS) -> p
                     else "—"
                 )
             rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _first_group(points: pd.DataFrame) -> str:
+    return str(points.group.iloc[0]) if len(points) else "?"
+
+
+def headline_table(points: pd.DataFrame, methods: list[str], budgets=BUDGETS) -> pd.DataFrame:
+    """Return per method of the first group its mean success (%) over the tasks evaluated at
+    each step budget ("(k tasks)" when not every task has reached it; * if part-way)."""
+    first = points[points.group == _first_group(points)]
+    cur = curves(first, "step")
+    n_tasks = first.task.nunique()
+    rows = []
+    for method in methods:
+        m = cur[cur.method == method]
+        if m.empty:
+            continue
+        row: dict[str, Any] = {"Method": label(method)}
+        for b in budgets:
+            near = m[(m.step - b).abs() <= 0.1 * b]
+            if near.empty:
+                row[f"~{b // 1000}k steps"] = "—"
+                continue
+            text = f"{near['mean'].mean():.1f}" + ("*" if near.partial.any() else "")
+            if near.task.nunique() < n_tasks:
+                text += f" ({near.task.nunique()} of {n_tasks} tasks)"
+            row[f"~{b // 1000}k steps"] = text
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -302,15 +330,18 @@ def build_scaling_report(
     """Write the scaling report's tables, figures and REPORT.md into `out_dir` (built aside by
     the caller); return REPORT.md's path."""
     points = eval_points(experiment, root, profile, seeds)
-    reference = exp.get("reference", "mp1")
     methods = list(dict.fromkeys(points.method))
+    reference = exp.get("reference") or methods[0]
     others = [m for m in methods if m != reference]
+    baseline = exp.get("baseline") or (others[0] if others else reference)
     tdir, fdir = out_dir / "tables", out_dir / "figures"
     tdir.mkdir(parents=True, exist_ok=True)
     points.to_csv(tdir / "evaluations.csv", index=False)
     prov = _provenance(points)
     lines = [f"# Report: {exp['name']}", "", prov, ""]
-    lines += summary_lines(points, reference, "dp3" if "dp3" in others else others[0])
+    summary = summary_lines(points, reference, baseline)
+    (tdir / "summary.md").write_text(summary[0] + "\n")  # what the README shows
+    lines += summary
     lines += [f"- note: {n}" for n in exp.get("notes", [])]
     lines += [
         "- every evaluation a run has recorded is drawn, finished or not: a part-way run "
@@ -355,6 +386,11 @@ def build_scaling_report(
             f"![{group} time](figures/{secs.name})",
             "",
         ]
+    head = headline_table(points, [reference, *others])
+    if len(head):  # what the README shows (scripts/readme_results.py)
+        tb.write_table(
+            head, "headline", f"Mean success over the {_first_group(points)} tasks. {prov}", tdir
+        )
     tables = {
         "budgets": (
             budget_table(points, [reference, *others]),

@@ -103,14 +103,16 @@ def per_task_table(_df: pd.DataFrame, tasks: pd.DataFrame) -> pd.DataFrame:
 
 
 def iqm_table(df: pd.DataFrame, _tasks: pd.DataFrame) -> pd.DataFrame:
-    """Return IQM [bootstrap CI] per method and P(MP1 > method) of the plain training runs."""
+    """Return IQM [bootstrap CI] per method and P(reference > method) of the plain training
+    runs (the reference: the experiment's, in `df.attrs["reference"]`)."""
+    ref = df.attrs.get("reference")
     main_cells = agg.main_rows(df)
     iqm = agg.iqm_by_method(main_cells) if len(main_cells) else pd.DataFrame()
     rows = []
     for _, r in iqm.iterrows():
         poi = (
-            agg.improvement(main_cells, "mp1", r["method"])
-            if r["method"] != "mp1" and "mp1" in set(iqm.method)
+            agg.improvement(main_cells, ref, r["method"])
+            if ref and r["method"] != ref and ref in set(iqm.method)
             else None
         )
         one = r["seeds"] < 2

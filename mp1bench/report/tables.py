@@ -126,16 +126,20 @@ def write_table(table: pd.DataFrame, name: str, caption: str, out_dir: Path) -> 
     return paths
 
 
-def latency_ratios(rows: list[dict[str, Any]], ref: str = "mp1") -> dict[str, float]:
-    """Return {method: median_ms / median_ms of `ref`} for the rows of one measurement."""
+def latency_ratios(rows: list[dict[str, Any]], ref: str | None = None) -> dict[str, float]:
+    """Return {method: median_ms / median_ms of `ref`} for the rows of one measurement (`ref`
+    default: the first row's method, the one the latency run names first)."""
     by = {r["method"]: r["median_ms"] for r in rows}
+    ref = ref or (rows[0]["method"] if rows else "")
     if ref not in by:
         return {}
     return {m: v / by[ref] for m, v in by.items()}
 
 
-def latency_markdown(rows: list[dict[str, Any]], ref: str = "mp1") -> str:
-    """Return a Markdown table of latency rows, with each method's latency relative to `ref`."""
+def latency_markdown(rows: list[dict[str, Any]], ref: str | None = None) -> str:
+    """Return a Markdown table of latency rows, with each method's latency relative to `ref`
+    (default: the first row's method)."""
+    ref = ref or (rows[0]["method"] if rows else "")
     rel = latency_ratios(rows, ref)
     train = any(r.get("train_step_ms") is not None for r in rows)
     head = [

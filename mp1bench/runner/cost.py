@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.config import TrainConfig, apply_overrides
+from mp1bench.errors import UserError
 from mp1bench.profiles import load_profile
-from mp1bench.store import RECORDS, read_json, read_jsonl, results_root
+from mp1bench.store import RECORDS, read_json, results_root
 from mp1bench.train import eval_epochs
 
 
@@ -35,6 +36,33 @@ class Calibration:
     runs: int = 0
 
 
+def _calibrate_run(
+    summary_path: Path,
+    device: str | None,
+    sums: dict[tuple[str, str], list[float]],
+    per_task: dict[tuple[str, str, str], list[float]],
+) -> None:
+    """Add one finished run's training and evaluation time to `sums` and `per_task`; raise
+    ValueError for a run that cannot calibrate (no env steps recorded, another device)."""
+    summ = read_json(summary_path)
+    evals = [json.loads(line) for line in (summary_path.parent / "evals.jsonl").open()]
+    if not evals or any(not e.get("steps") for e in evals):  # older runs recorded none
+        raise ValueError("no evaluation env steps recorded")
+    if device and str(summ.get("device", "cpu")).split(":")[0] != device:
+        raise ValueError("another device")
+    key = (str(summ["method"]), str(summ["profile"]))
+    eval_s = sum(float(e["eval_s"]) for e in evals)
+    env_steps = sum(sum(e["steps"]) for e in evals)
+    s = sums[key]
+    s[0] += float(summ["wall_s"]) - eval_s
+    s[1] += float(summ["steps"])
+    s[2] += eval_s
+    s[3] += env_steps
+    t = per_task[(*key, str(summ["task"]))]
+    t[0] += env_steps
+    t[1] += sum(len(e["steps"]) for e in evals)
+
+
 def calibrate(results: str | Path | None = None, device: str | None = None) -> Calibration:
     """Return the calibration of every finished run under <results>/runs that recorded its
     evaluation env steps (runs of older versions did not, and are skipped); with `device`
@@ -45,25 +73,9 @@ def calibrate(results: str | Path | None = None, device: str | None = None) -> C
     base = results_root(results) / RECORDS
     for summary_path in sorted(base.glob("*/summary.json")) if base.exists() else []:
         try:
-            summ = read_json(summary_path)
-            evals = read_jsonl(summary_path.parent / "evals.jsonl")
-        except Exception:  # a corrupt record calibrates nothing
-            continue
-        if not evals or any("steps" not in e for e in evals):
-            continue
-        if device and str(summ.get("device", "cpu")).split(":")[0] != device:
-            continue
-        key = (summ["method"], summ["profile"])
-        eval_s = sum(float(e["eval_s"]) for e in evals)
-        env_steps = sum(sum(e["steps"]) for e in evals)
-        s = sums[key]
-        s[0] += float(summ["wall_s"]) - eval_s
-        s[1] += float(summ["steps"])
-        s[2] += eval_s
-        s[3] += env_steps
-        t = per_task[(*key, summ["task"])]
-        t[0] += env_steps
-        t[1] += sum(len(e["steps"]) for e in evals)
+            _calibrate_run(summary_path, device, sums, per_task)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, UserError):
+            continue  # a corrupt or partial record calibrates nothing
         cal.runs += 1
     for key, (train_s, steps, eval_s, env_steps) in sums.items():
         cal.step_s[key] = train_s / max(steps, 1)

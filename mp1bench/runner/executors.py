@@ -19,8 +19,8 @@ from typing import Any
 import submitit
 from tqdm.auto import tqdm
 
-from mp1bench.runner import Job, gpus
-from mp1bench.runner.lock import RunBusy, run_lock
+from mp1bench.records.lock import RunBusy, run_lock
+from mp1bench.runner import Job, gpus, runtime_variants
 from mp1bench.store import RunDir, write_json
 from mp1bench.train import Preempted, Trainer
 from mp1bench.train.steps import training_device
@@ -62,7 +62,7 @@ class RunJob(submitit.helpers.Checkpointable):
                 # evaluates the variant); the base run never trains under the variant's settings
                 if not self.job.runtime or not run.done:
                     training_device(spec, self.device)
-                    Trainer(spec, runtime=threads, **where)()
+                    Trainer(spec, runtime=threads, variants=runtime_variants(spec), **where)()
                 if self.job.runtime:
                     Trainer(spec, runtime=[*self.job.runtime, *threads], **where).reevaluate(
                         self.job.variant

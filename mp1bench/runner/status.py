@@ -6,9 +6,10 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.errors import UserError
+from mp1bench.records import RunRecords
+from mp1bench.records.lock import is_locked
 from mp1bench.runner import Job
-from mp1bench.runner.lock import is_locked
-from mp1bench.store import RunDir, read_json, read_jsonl
+from mp1bench.store import read_json
 
 
 def job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
@@ -32,45 +33,19 @@ def _row(job: Job) -> dict[str, Any]:
 
 
 def _job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
-    run = RunDir.of(job.spec.run_id, results)
-    row = _row(job)
-    if job.runtime:
-        recs = read_jsonl(run.extra_evals / f"{job.variant}.jsonl")
-        if recs:
-            return {**row, "state": "done", "success": recs[0]["success_rate"]}
-        if run.variant_error(job.variant).exists():
-            err = read_json(run.variant_error(job.variant)).get("error", "")
-            return {**row, "state": "failed", "error": err}
-    elif run.done:
-        return {**row, "state": "done", **_progress(job, run), "success": _top5(run)}
+    records = RunRecords.of(job.spec.run_id, results)
+    run, row = records.dir, _row(job)
+    if not job.runtime:
+        return {**row, **records.state(job.spec)}
+    done = records.variant(job.variant)
+    if done is not None:
+        return {**row, "state": "done", "success": done.success_rate}
+    if run.variant_error(job.variant).exists():
+        err = read_json(run.variant_error(job.variant)).get("error", "")
+        return {**row, "state": "failed", "error": err}
     if is_locked(run.weights):
-        return {**row, "state": "running", **(_progress(job, run) if not job.runtime else {})}
-    if run.error.exists() and not job.runtime:
-        return {**row, "state": "failed", "error": read_json(run.error).get("error", "")}
-    if not job.runtime and (run.ckpt.exists() or run.evals.exists()):
-        return {**row, "state": "partial", **_progress(job, run)}
+        return {**row, "state": "running"}
     return {**row, "state": "pending"}
-
-
-def _top5(run: RunDir) -> Any:
-    value = read_json(run.summary).get("top5_mean")
-    if not isinstance(value, int | float):
-        raise UserError(f"{run.summary} has no top5_mean number (got {value!r})")
-    return value
-
-
-def _progress(job: Job, run: RunDir) -> dict[str, Any]:
-    """Return how far a training run's evaluations have got: "evals" (recorded), "expected"
-    (what its train config implies), and the last one's "last_step" and "last_success"."""
-    from mp1bench.config import TrainConfig, apply_overrides
-    from mp1bench.train.steps import eval_epochs
-
-    evals = sorted(run.read_evals(), key=lambda r: int(r["epoch"]))
-    cfg = apply_overrides(TrainConfig(), dict(job.spec.train), what="train")
-    out: dict[str, Any] = {"evals": len(evals), "expected": len(eval_epochs(cfg))}
-    if evals:
-        out.update(last_step=int(evals[-1]["step"]), last_success=evals[-1]["success_rate"])
-    return out
 
 
 def describe(state: dict[str, Any]) -> str:
@@ -82,9 +57,10 @@ def describe(state: dict[str, Any]) -> str:
     if "expected" in state and state["state"] != "done":
         parts.append(f"evaluations {state['evals']}/{state['expected']}")
         if "last_step" in state:
-            parts.append(f"last at step {state['last_step']:,}: {state['last_success']:.2f}")
-    elif "expected" in state and state["evals"] < state["expected"]:
-        parts.append(f"INCOMPLETE: {state['evals']}/{state['expected']} evaluations")
+            parts.append(f"last at step {state['last_step'] or 0:,}: {state['last_success']:.2f}")
+    elif state.get("missing"):
+        lost = ", ".join(map(str, state["missing"]))
+        parts.append(f"INCOMPLETE: no evaluation of epochs {lost}; not scored, retrain it")
     if "error" in state:
         parts.append(str(state["error"]))
     return ", ".join(parts)
@@ -112,7 +88,8 @@ def split_in_run(
     while that run is to train here or is training now; the others are submitted.
     `built_in`: the jobs of the built-in experiment `todo` comes from (each of its variants is
     one of its runs' `runtime_variants`), which spares expanding every experiment again."""
-    from mp1bench.runner import in_run_variants
+    from mp1bench.grid import in_run_variants
+    from mp1bench.store import RunDir
 
     if built_in is not None:
         cells: dict[str, dict[str, tuple[str, ...]]] = {}

@@ -25,19 +25,6 @@ class NonFiniteLoss(RuntimeError):
     """The loss became NaN or infinite; the run stops with error.json."""
 
 
-def eval_epochs(cfg: TrainConfig) -> list[int]:
-    """Return the epochs evaluated: those `eval_epochs` lists, or if it is empty 0, eval_every,
-    2 eval_every, ...; and with `eval_last` the last one too.
-
-    Epoch indices run from 0 to `cfg.epochs` inclusive: epochs=1000 evaluates 0, 200, ...,
-    1000 (six evaluations at paper scale); the released code's loop (epochs=1004, eval_last
-    off) evaluates the same six epochs and trains four more.
-    """
-    every = max(1, cfg.eval_every)
-    epochs = set(cfg.eval_epochs) or set(range(0, cfg.epochs + 1, every))
-    return sorted(epochs | {cfg.epochs} if cfg.eval_last else epochs)
-
-
 def choose_device(name: str) -> torch.device:
     """Return the torch device for "auto", "cpu" or "cuda" (UserError if CUDA is absent)."""
     if name == "auto":

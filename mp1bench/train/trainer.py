@@ -3,8 +3,11 @@ evaluations, checkpoints, resume, failure records, final weights and summary).""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+import shutil
+import sys
 import time
 import traceback
 from collections.abc import Iterator, Mapping
@@ -17,7 +20,7 @@ import torch
 from tqdm.auto import tqdm
 
 from mp1bench import registry
-from mp1bench.config import RunSpec, to_dict
+from mp1bench.config import RunSpec, eval_epochs, to_dict
 from mp1bench.data.demos import DemosStopped, generate_demos
 from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
@@ -28,17 +31,17 @@ from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
 from mp1bench.policy import Shapes
 from mp1bench.pretrained import weights_record
-from mp1bench.profiles import configs_of
+from mp1bench.profiles import configs_of, split_overrides
+from mp1bench.records import Evaluation, RunRecords, clean_temporaries
 from mp1bench.rng import isolated_rng, set_rng_states
-from mp1bench.runner import runtime_variants
-from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
+from mp1bench.store import RunDir, append_jsonl, read_json, write_json
 from mp1bench.train.steps import (
     Loop,
     choose_device,
-    eval_epochs,
     make_optimizer,
     make_schedule,
     train_epoch,
+    training_device,
 )
 from mp1bench.train.summary import run_summary
 
@@ -59,24 +62,42 @@ class Trainer:
         data: str | Path | None = None,
         runtime: list[str] | None = None,
         progress: bool = True,
+        variants: Mapping[str, tuple[str, ...]] | None = None,
     ) -> None:
         self.spec = spec
         self.run = RunDir.of(spec.run_id, results)
+        self.records = RunRecords(spec.run_id, self.run)
         self.data = data
-        self.progress = progress
-        self.pcfg, self.cfg = configs_of(spec, runtime)
+        # bars on a terminal; in a log (not a terminal) one plain line per evaluation instead
+        self.progress = progress and sys.stderr.isatty()
+        self.lines = progress and not sys.stderr.isatty()
+        self.variants = dict(variants or {})
+        # `runtime` reaches training and the run's own evaluations only through its train
+        # settings (device, threads, inference path, logger, videos); its policy settings (NFE,
+        # DDIM steps) only a re-evaluation (`reevaluate`): a run's records never mix them
+        train_rt, _ = split_overrides(list(runtime or []), registry.get_policy_class(spec.method))
+        self.variant_pcfg, self.cfg = configs_of(spec, runtime)
+        self.pcfg = configs_of(spec, [f"train.{item}" for item in train_rt])[0]
         self.device = choose_device(self.cfg.device)
 
     def __call__(self) -> dict[str, Any]:
         """Run (or resume, or return the finished summary of) the spec; returns summary.json."""
         if self.run.done:
             return read_json(self.run.summary)
-        self._write_spec()
+        fresh = not self.run.path.exists()
+        self.records.write_spec(self.spec)
+        clean_temporaries(self.run.path, self.run.weights, self.run.extra_evals)
         self.run.error.unlink(missing_ok=True)
         append_jsonl(self.run.where, {**where(), "time": datetime.now(UTC).isoformat()})
         try:
             return self._train()
         except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
+            raise
+        except UserError:
+            if fresh and not self.run.ckpt.exists() and not self.run.evals.exists():
+                shutil.rmtree(self.run.path, ignore_errors=True)  # bad input: leave nothing
+                raise
+            self._write_error(sys.exc_info()[1])  # type: ignore[arg-type]
             raise
         except BaseException as exc:
             self._write_error(exc)
@@ -100,18 +121,19 @@ class Trainer:
         DDIM steps) and append the record to evals/<name>.jsonl; an existing record (a run
         evaluates its experiments' variants when it finishes training) is returned instead.
         Raises UserError if the run has not finished or its weights are not on this machine."""
-        done = read_jsonl(self.run.extra_evals / f"{name}.jsonl")
-        if done:
-            return done[0]
-        rec = {**self.evaluate_final(), "name": name, "epoch": self.cfg.epochs}
-        append_jsonl(self.run.extra_evals / f"{name}.jsonl", rec)
-        return rec
+        done = self.records.variant(name)
+        if done is not None:
+            return done.record()
+        rec = Evaluation.of(self.evaluate_final(), epoch=self.cfg.epochs)
+        self.records.append_variant(name, rec)
+        return self.records.variant(name).record()  # type: ignore[union-attr]
 
-    def evaluate_final(self, episodes: range | None = None) -> dict[str, Any]:
-        """Return the evaluation record of the finished run's EMA weights on evaluation
-        episodes `episodes` (default: the run's own, 0 .. eval_episodes - 1; other ranges
-        draw other, still odd, env seeds). Nothing is written. Raises UserError if the run
-        has not finished."""
+    def evaluate_final(self, pcfg: Any = None, episodes: range | None = None) -> dict[str, Any]:
+        """Return the evaluation record of the finished run's EMA weights, in a policy built
+        with `pcfg` (default: the run's settings under this trainer's runtime ones, e.g. an
+        NFE), on evaluation episodes `episodes`
+        (default: the run's own, 0 .. eval_episodes - 1; other ranges draw other, still odd,
+        env seeds). Nothing is written. Raises UserError if the run has not finished."""
         final = self.run.final
         if not self.run.done:
             raise UserError(f"run {self.spec.run_id} has not finished; train it first")
@@ -119,19 +141,11 @@ class Trainer:
             raise UserError(
                 f"run {self.spec.run_id} finished elsewhere: its weights {final} are not here"
             )
-        policy = self._setup()
+        policy = self._setup(pcfg=pcfg or self.variant_pcfg)
         policy.load_state_dict(self.run.load_weights()["ema"])
         return self.evaluator.evaluate(policy, seeds=self.evaluator.seeds(episodes))
 
-    def _write_spec(self) -> None:
-        spec = to_dict(self.spec)
-        if self.run.spec.exists():
-            if read_json(self.run.spec).get("spec") != spec:
-                raise UserError(f"{self.run.spec} holds another spec; the run folder is corrupt")
-            return
-        write_json(self.run.spec, {"run_id": self.spec.run_id, "spec": spec})
-
-    def _setup(self, stop: Mapping[str, Any] | None = None) -> Any:
+    def _setup(self, stop: Mapping[str, Any] | None = None, pcfg: Any = None) -> Any:
         """Return the policy at its seeded initial weights, its normaliser fit; set
         `evaluator`, `dataset` and `demo_digest` (generating the demos if needed; a set
         `stop` flag stops that between episodes with DemosStopped)."""
@@ -147,6 +161,7 @@ class Trainer:
         check_store(store, cfg.num_points, info.agent_pos_dim, info.action_dim)
         self.demo_digest = store.digest()
         self.dataset, normalizer = build_dataset(store, cfg)
+        self.dataset.to_device(self.device)  # kept on the GPU when it fits
         shapes = Shapes(
             num_points=cfg.num_points,
             agent_pos_dim=store.arrays["agent_pos"].shape[-1],
@@ -157,7 +172,7 @@ class Trainer:
         )
         torch.manual_seed(spec.seed)
         np.random.seed(spec.seed)
-        policy = registry.get_policy_class(spec.method)(self.pcfg, shapes)
+        policy = registry.get_policy_class(spec.method)(pcfg or self.pcfg, shapes)
         policy.set_normalizer(normalizer)
         return policy.to(self.device)
 
@@ -168,6 +183,7 @@ class Trainer:
 
     def _train(self) -> dict[str, Any]:
         """Train every epoch not yet trained: epoch, evaluate if due, checkpoint, stop."""
+        training_device(self.spec, self.cfg.device)  # a full-scale profile refuses a CPU
         cfg, spec = self.cfg, self.spec
         with stop_signals() as stop:  # a signal while demos are generated stops them at once
             try:
@@ -212,15 +228,22 @@ class Trainer:
         sched = make_schedule(opt, cfg, math.ceil(len(self.dataset) / cfg.batch_size))
         ema = EMA(policy, cfg.ema_power, cfg.ema_max)
         logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
-        loop = Loop(policy, opt, sched, ema, logger)
+        loop = Loop(policy, opt, sched, ema, logger, precision=cfg.precision)
         wall_before = 0.0
         ckpt = self._usable_checkpoint()
         if ckpt is not None:
-            policy.load_state_dict(ckpt["policy"])
-            ema.load_state_dict(ckpt["ema"])
-            opt.load_state_dict(ckpt["optimizer"])
-            sched.load_state_dict(ckpt["scheduler"])
-            set_rng_states(ckpt)
+            try:
+                policy.load_state_dict(ckpt["policy"])
+                ema.load_state_dict(ckpt["ema"])
+                opt.load_state_dict(ckpt["optimizer"])
+                sched.load_state_dict(ckpt["scheduler"])
+                set_rng_states(ckpt)
+            except (KeyError, RuntimeError, ValueError) as exc:
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise UserError(
+                    f"checkpoint {self.run.ckpt} does not fit this run ({type(exc).__name__}: "
+                    f"{first}); delete it to restart the run"
+                ) from exc
             loop.start, loop.step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
             log.info("resuming %s from epoch %d", spec.run_id, loop.start)
         else:  # records of an attempt whose weights are gone (another machine): start afresh
@@ -229,15 +252,11 @@ class Trainer:
                     "run %s has records but no checkpoint here (another machine?): it restarts "
                     "from epoch 0 and its %d recorded evaluations are replaced",
                     spec.run_id,
-                    len(self.run.read_evals()),
+                    len(self.records.evaluations()),
                 )
-            for path in (self.run.evals, self.run.train_log):
-                path.unlink(missing_ok=True)
-        # epochs trained after the checkpoint are trained again: their log lines go
-        kept = [r for r in read_jsonl(self.run.train_log) if r.get("epoch", -1) < loop.start]
-        if self.run.train_log.exists():
-            write_jsonl(self.run.train_log, kept)
-        loop.due = set(eval_epochs(cfg)) - {r["epoch"] for r in self.run.read_evals()}
+            self.records.forget()
+        self.records.cut_log(loop.start)  # epochs trained after the checkpoint: logged again
+        loop.due = set(eval_epochs(cfg)) - {ev.epoch for ev in self.records.evaluations()}
         loop.t0 = time.perf_counter() - wall_before
         return loop
 
@@ -255,8 +274,7 @@ class Trainer:
                 f"{self.run.ckpt} is run {owner}'s checkpoint, not run {self.spec.run_id}'s; "
                 "move it away"
             )
-        recorded = {r["epoch"] for r in self.run.read_evals()}
-        lost = [e for e in eval_epochs(self.cfg) if e <= ckpt["epoch"] and e not in recorded]
+        lost = self.records.missing(self.cfg, upto=ckpt["epoch"])
         if not lost:
             return ckpt
         log.warning(
@@ -272,7 +290,7 @@ class Trainer:
     def _epoch(self, loop: Loop, epoch: int, bar: Any) -> float:
         """Train one epoch, log its mean loss and return it."""
         loss = train_epoch(loop, self._loader(epoch), self.device, epoch)
-        append_jsonl(self.run.train_log, {"epoch": epoch, "step": loop.step, "loss": loss})
+        self.records.log_epoch(epoch, loop.step, loss)
         bar.set_postfix(loss=f"{loss:.4f}", step=loop.step)
         return loss
 
@@ -283,35 +301,42 @@ class Trainer:
         with isolated_rng():  # evaluating never moves training's RNGs
             loop.envs = loop.envs or self.evaluator.make_envs()
             rec = self.evaluator.evaluate(loop.ema.model, loop.envs, tag=f"epoch{epoch}")
-        rec.update(
+        ev = Evaluation.of(
+            rec,
             epoch=epoch,
             step=loop.step,
             train_loss=loss,
             lr=loop.sched.get_last_lr()[0],
             wall_s=loop.wall(),
         )
-        append_jsonl(self.run.evals, rec)
-        loop.logger.log_eval(loop.step, rec)
+        self.records.append_evaluation(ev)
+        loop.logger.log_eval(loop.step, ev.record())
         loop.due.discard(epoch)
         bar.set_postfix(loss=f"{loss:.4f}", success=rec["success_rate"])
+        if self.lines:
+            print(
+                f"{self.spec.method} {self.spec.task} s{self.spec.seed}: epoch {epoch}/"
+                f"{self.cfg.epochs}, step {loop.step:,}, loss {loss:.4f}, success "
+                f"{ev.success_rate:.2f} ({ev.k}/{ev.n}), {loop.wall():.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
         return True
 
     def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
         """Evaluate the inference-only variants, write final.pt and summary.json, drop the
         checkpoint; return the summary."""
         started = time.perf_counter()
-        variants = evaluate_variants(
-            self.run, model, self.pcfg, self.evaluator, runtime_variants(self.spec)
+        variants = evaluate_variants(self.run, model, self.pcfg, self.evaluator, self.variants)
+        summary = dataclasses.replace(
+            run_summary(self, model, step, wall),
+            variants=tuple(variants),
+            variants_s=time.perf_counter() - started,  # not in wall_s: the variants' evals
         )
-        summary = {
-            **run_summary(self, model, step, wall),
-            "variants": variants,
-            "variants_s": time.perf_counter() - started,  # not in wall_s: the variants' evals
-        }
         self.run.save_final(weights_record(self.spec, model, self.pcfg))
-        write_json(self.run.summary, summary)
+        self.records.write_summary(summary)
         self.run.ckpt.unlink(missing_ok=True)
-        return summary
+        return summary.record()
 
 
 def train(spec: RunSpec, **kwargs: Any) -> dict[str, Any]:

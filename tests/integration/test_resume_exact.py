@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from mp1bench.profiles import resolve
-from mp1bench.runner.lock import run_lock
+from mp1bench.records.lock import run_lock
 from mp1bench.store import RunDir, read_jsonl
 
 pytestmark = pytest.mark.slow

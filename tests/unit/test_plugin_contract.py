@@ -97,3 +97,8 @@ def test_the_refusal_comes_before_any_demo_or_step(plugins, tmp_path, capsys):
     assert main(["train", "hand_mlp", "fake-reach", *args]) == 0
     (summary,) = results.glob("records/*/summary.json")
     assert read_json(summary)["eval_epochs"] == [0, 1, 2]
+    # stderr is no terminal here: one plain line per evaluation, no progress bar
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.startswith("hand_mlp fake-reach s0: epoch")]
+    assert len(lines) == 3 and "epoch 2/2" in lines[-1]
+    assert "\r" not in err and "it/s" not in err and "ep/s" not in err

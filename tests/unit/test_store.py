@@ -39,3 +39,15 @@ def test_run_dir_keeps_records_apart_from_weights(tmp_path):
     run.path.mkdir(parents=True)
     run.summary.write_text(json.dumps({"run_id": "abc123"}))
     assert run.done
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path):
+    import os
+    import stat
+
+    from mp1bench.store import write_atomic
+
+    write_atomic(tmp_path / "a.json", b"{}")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o666 & ~mask

@@ -84,3 +84,25 @@ def test_missing_store_and_never_overwrite(tmp_path):
         write_store(path, episodes((2,)), {"v": 2})
     assert {p: p.stat().st_mtime_ns for p in path.rglob("*")} == before
     assert read_store(path).attrs["v"] == 1
+
+
+def test_a_store_whose_meta_says_more_points_than_it_holds_is_refused(tmp_path):
+    from mp1bench.data.store import check_store
+
+    path = write_store(tmp_path / "d.zarr", episodes(), {"points": 512})
+    with pytest.raises(UserError, match="meta says 512 points per cloud but its clouds hold 6"):
+        check_store(read_store(path), 6, 9, 4)
+    fine = write_store(tmp_path / "e.zarr", episodes(), {"points": 6})
+    check_store(read_store(fine), 6, 9, 4)
+
+
+def test_a_stale_store_that_is_a_symlink_is_unlinked_not_its_target(tmp_path):
+    from mp1bench.data.demos import _remove_store
+
+    target = write_store(tmp_path / "elsewhere.zarr", episodes(), {})
+    link = tmp_path / "data" / "d.zarr"
+    link.parent.mkdir()
+    link.symlink_to(target)
+    _remove_store(link)
+    assert not link.exists() and not link.is_symlink() and target.exists()
+    assert [p.name for p in link.parent.iterdir()] == []  # nothing renamed aside

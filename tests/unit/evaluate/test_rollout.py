@@ -1,8 +1,10 @@
 """Evaluation rollouts: per-episode noise, early stop, lockstep batches, batch-1 latency."""
 
 import numpy as np
+import pytest
 import torch
 
+from mp1bench.errors import UserError
 from mp1bench.evaluate import LATENCY_CALLS, episode_generator, rollout
 
 
@@ -96,3 +98,19 @@ def test_success_step_only_for_episodes_that_count_as_successes():
     assert anyrule.success == [True] and anyrule.success_step == [6]
     tail = rollout(CountingEnv(episode_length=30), there_and_back, [1], 2, "final", tail=2)
     assert tail.success == [0.0] and tail.success_step == [None]
+
+
+@pytest.mark.parametrize(
+    ("act", "match"),
+    [
+        (lambda w, g: torch.full((len(g), 3, 1), float("nan")), "non-finite"),
+        (lambda w, g: torch.zeros(len(g) - 1, 3, 1), "for 3 episodes"),
+        (lambda w, g: torch.zeros(len(g), 0, 1), "n_action_steps >= 1"),
+        (lambda w, g: torch.zeros(len(g), 3, 2), "action_dim=1"),
+        (lambda w, g: [[0.0]] * len(g), "expected a tensor"),
+    ],
+)
+def test_bad_actions_end_the_evaluation_with_one_line(act, match):
+    envs = [CountingEnv() for _ in range(3)]
+    with pytest.raises(UserError, match=match):
+        rollout(envs, act, [1, 3, 5], 2, "any", action_dim=1)

@@ -114,7 +114,12 @@ def _write_run(results, job) -> None:
                 )
                 + "\n"
             )
-    summary = {
+    summary = {  # what a finished run's summary.json holds (records.Summary)
+        "run_id": s.run_id,
+        "steps": 30,
+        "top5_mean": sum(rates) / len(rates),
+        "final": rates[-1],
+        "best": max(rates),
         "method": s.method,
         "task": s.task,
         "seed": s.seed,

@@ -1,5 +1,5 @@
-"""The committed Table-1 report (results/table1_cpu/) is what the report code makes from the
-committed run records (results/records/) and latency run (results/latency/)."""
+"""The committed reports (results/table1_cpu/, results/scaling_cpu/) are what the report code
+makes from the committed run records (results/records/) and latency run (results/latency/)."""
 
 import shutil
 import subprocess
@@ -10,31 +10,43 @@ import pytest
 from mp1bench.report import build_report
 
 ROOT = Path(__file__).resolve().parents[3]
-COMMITTED = ROOT / "results" / "table1_cpu"
 
 
-def committed_summaries() -> list[Path]:
-    """Return the summary.json of every committed record (git's index; every record on disk
-    outside a git checkout): runs a campaign finished since the last commit do not count."""
+def committed_records() -> list[Path]:
+    """Return every committed file under results/records (git's index; every file on disk
+    outside a git checkout): what a fresh clone has, not what a running campaign added."""
     try:
         out = subprocess.run(
-            ["git", "ls-files", "results/records/*/summary.json"],
+            ["git", "ls-files", "results/records"],
             cwd=ROOT, capture_output=True, text=True, check=True,
         ).stdout  # fmt: skip
     except (OSError, subprocess.CalledProcessError):
-        return sorted((ROOT / "results" / "records").glob("*/summary.json"))
+        return sorted(p for p in (ROOT / "results" / "records").rglob("*") if p.is_file())
     return [ROOT / line for line in out.splitlines() if line.strip()]
 
 
-@pytest.mark.skipif(not COMMITTED.exists(), reason="no committed table1_cpu report")
-def test_committed_tables_are_rebuilt_from_the_committed_records(tmp_path):
+REPORTS = [  # (experiment, committed folder, build arguments)
+    ("table1", "table1_cpu", {"profile": "cpu", "seeds": [0]}),
+    ("scaling", "scaling_cpu", {"profile": "cpu"}),
+]
+
+
+@pytest.mark.parametrize(("experiment", "folder", "kwargs"), REPORTS, ids=[r[0] for r in REPORTS])
+def test_committed_tables_are_rebuilt_from_the_committed_records(
+    tmp_path, experiment, folder, kwargs
+):
+    committed_dir = ROOT / "results" / folder
+    if not committed_dir.exists():
+        pytest.skip(f"no committed {folder} report")
     results = tmp_path / "results"
     shutil.copytree(ROOT / "results" / "latency", results / "latency")
-    for summary in committed_summaries():
-        shutil.copytree(summary.parent, results / "records" / summary.parent.name)
+    for path in committed_records():
+        dst = results / path.relative_to(ROOT / "results")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, dst)
     out = tmp_path / "report"
-    build_report("table1", results, out, profile="cpu", seeds=[0])
-    committed = sorted((COMMITTED / "tables").glob("*.[mc][ds]*"))
+    build_report(experiment, results, out, **kwargs)
+    committed = sorted((committed_dir / "tables").glob("*.[mc][ds]*"))
     assert committed, "the committed report has no tables"
     for path in committed:
         rebuilt = out / "tables" / path.name

@@ -73,7 +73,7 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
     points = eval_points(str(exp), root)
     by_run = {r: g for r, g in points.groupby("run_id")}
     assert list(by_run[done].epoch) == [0.0, 1.0, 3.0, 4.0] and set(by_run[done].state) == {"done"}
-    assert list(by_run[part].epoch) == [0.0, 1.0] and set(by_run[part].state) == {"partial"}
+    assert list(by_run[part].epoch) == [0.0, 1.0] and set(by_run[part].state) == {"part-way"}
     assert (by_run[part].expected == 4).all() and (by_run[part].evaluated == 2).all()
     cur = curves(points)
     assert (

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from mp1bench.report import paper, protocols, stats
+from mp1bench.records import protocols
+from mp1bench.report import paper, stats
 
 # the table environments of the paper's LaTeX source (the seed), kept with the tests
 SEED = Path(__file__).resolve().parents[2] / "fixtures" / "paper_tables.tex"

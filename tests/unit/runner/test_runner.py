@@ -9,8 +9,8 @@ import textwrap
 import pytest
 
 from mp1bench.errors import UserError
+from mp1bench.records.lock import RunBusy, is_locked, run_lock
 from mp1bench.runner import expand, experiment_names
-from mp1bench.runner.lock import RunBusy, is_locked, run_lock
 
 
 def test_table1_expands_to_444_runs():
@@ -84,7 +84,7 @@ def test_lock_of_a_killed_process_is_not_stale(tmp_path):
     code = textwrap.dedent(f"""
         import sys, time
         from pathlib import Path
-        from mp1bench.runner.lock import run_lock
+        from mp1bench.records.lock import run_lock
         with run_lock(Path({str(tmp_path)!r})):
             print("locked", flush=True)
             time.sleep(60)

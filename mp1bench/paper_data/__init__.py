@@ -1,0 +1,13 @@
+"""Packaged data: the paper's numbers (paper.csv, transcribed from its LaTeX tables) and its
+Table-1 layout (layout.toml). The grid reads the Table-1 tasks of suites that are not
+installed from here; the report reads the rest."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+DATA = Path(__file__).resolve().parent
+PAPER_CSV = DATA / "paper.csv"
+LAYOUT = tomllib.loads((DATA / "layout.toml").read_text())
+ABSENT_SUITES: dict[str, dict] = dict(LAYOUT["table1"].get("absent_suites", {}))

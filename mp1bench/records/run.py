@@ -1,0 +1,189 @@
+"""One run's records folder, read and written through one class: its stored spec, its
+evaluations, its variants' evaluations, its training log and its summary. Every record
+names its run; a folder whose spec is another run's, or a line of another run, is refused."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mp1bench.config import RunSpec, TrainConfig, apply_overrides, eval_epochs, to_dict
+from mp1bench.errors import UserError
+from mp1bench.records.lock import is_locked
+from mp1bench.records.schema import Evaluation, Summary
+from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
+
+VARIANT_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_=.+-")
+
+
+def check_name(kind: str, name: str) -> str:
+    """Return `name` if it is safe as a file or folder name (letters, digits, _ = . + -, not
+    starting with a dot); raise UserError otherwise (a name never leaves its folder)."""
+    if not name or name.startswith(".") or not set(name) <= VARIANT_NAME_CHARS:
+        raise UserError(
+            f"{kind} name {name!r} must be non-empty letters, digits and _ = . + - (not starting "
+            "with a dot): it names a file"
+        )
+    return name
+
+
+@dataclass(frozen=True)
+class RunRecords:
+    """The records of run `run_id` (its RunDir's records folder)."""
+
+    run_id: str
+    dir: RunDir
+
+    @classmethod
+    def of(cls, run_id: str, results: str | Path | None = None) -> RunRecords:
+        return cls(run_id, RunDir.of(run_id, results))
+
+    # -- the stored spec ------------------------------------------------------------------
+    def write_spec(self, spec: RunSpec) -> None:
+        """Write spec.json, or check the one there is this spec's (UserError if not)."""
+        stored = to_dict(spec)
+        if self.dir.spec.exists():
+            if read_json(self.dir.spec).get("spec") != stored:
+                raise UserError(f"{self.dir.spec} holds another spec; the run folder is corrupt")
+            return
+        write_json(self.dir.spec, {"run_id": spec.run_id, "spec": stored})
+
+    def check_owner(self) -> None:
+        """Raise UserError when the folder's spec.json is another run's (a copied folder)."""
+        if not self.dir.spec.exists():
+            return
+        stored = read_json(self.dir.spec)
+        spec = stored.get("spec") if isinstance(stored, dict) else None
+        if not isinstance(spec, dict):
+            raise UserError(f"{self.dir.spec} holds no spec; the run folder is corrupt")
+        actual = stored.get("run_id")
+        if {"versions", "task_settings"} <= spec.keys():  # a whole spec: its hash says whose
+            try:
+                actual = RunSpec(**spec).run_id
+            except TypeError as exc:
+                raise UserError(f"{self.dir.spec} is not a run spec ({exc})") from exc
+        if actual != self.run_id or stored.get("run_id", actual) != self.run_id:
+            raise UserError(
+                f"{self.dir.path} holds run {actual}'s records, not run {self.run_id}'s "
+                "(a copied folder?)"
+            )
+
+    # -- evaluations ------------------------------------------------------------------------
+    def _read_lines(self, path: Path) -> list[Evaluation]:
+        """Return the evaluations of a JSON-lines file: a torn last line (a crash mid-write)
+        is dropped, a garbled line before it is a corrupt record, and so is a line of another
+        run."""
+        if not path.exists():
+            return []
+        lines = path.read_text().splitlines()
+        out = []
+        for i, line in enumerate(lines):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except ValueError as exc:
+                if i == len(lines) - 1:
+                    continue  # torn by a crash; the evaluation is redone
+                raise UserError(f"{path} line {i + 1} is garbled; the record is corrupt") from exc
+            ev = Evaluation.read(rec, f"{path} line {i + 1}")
+            if ev.run_id not in (None, self.run_id):
+                raise UserError(f"{path} line {i + 1} is run {ev.run_id}'s, not {self.run_id}'s")
+            out.append(ev)
+        return out
+
+    def evaluations(self) -> list[Evaluation]:
+        """Return the in-training evaluations, one per epoch (the first wins), in epoch order."""
+        self.check_owner()
+        seen: dict[int, Evaluation] = {}
+        for ev in self._read_lines(self.dir.evals):
+            seen.setdefault(ev.epoch, ev)
+        return [seen[e] for e in sorted(seen)]
+
+    def append_evaluation(self, ev: Evaluation) -> None:
+        """Append one in-training evaluation (stamped with this run's id and the schema)."""
+        append_jsonl(self.dir.evals, {**ev.record(), "run_id": self.run_id})
+
+    def variant(self, name: str) -> Evaluation | None:
+        """Return the evaluation of inference-only variant `name`, or None if not recorded."""
+        found = self._read_lines(self.dir.extra_evals / f"{check_name('variant', name)}.jsonl")
+        return found[0] if found else None
+
+    def append_variant(self, name: str, ev: Evaluation) -> None:
+        """Record inference-only variant `name`'s evaluation."""
+        path = self.dir.extra_evals / f"{check_name('variant', name)}.jsonl"
+        append_jsonl(path, {**ev.record(), "name": name, "run_id": self.run_id})
+
+    def missing(self, cfg: TrainConfig, upto: int | None = None) -> list[int]:
+        """Return the epochs (up to `upto`, default all) that `cfg` evaluates and that have no
+        record: a finished run with any is incomplete."""
+        done = {ev.epoch for ev in self.evaluations()}
+        due = eval_epochs(cfg)
+        return [e for e in due if e not in done and (upto is None or e <= upto)]
+
+    # -- training log ---------------------------------------------------------------------
+    def log_epoch(self, epoch: int, step: int, loss: float) -> None:
+        append_jsonl(self.dir.train_log, {"epoch": epoch, "step": step, "loss": loss})
+
+    def cut_log(self, before: int) -> None:
+        """Keep the training log's lines of epochs before `before` (epochs trained again
+        after a resume are logged again)."""
+        if self.dir.train_log.exists():
+            kept = [r for r in read_jsonl(self.dir.train_log) if r.get("epoch", -1) < before]
+            write_jsonl(self.dir.train_log, kept)
+
+    def forget(self) -> None:
+        """Remove the evaluations and training log (a run restarting from epoch 0)."""
+        for path in (self.dir.evals, self.dir.train_log):
+            path.unlink(missing_ok=True)
+
+    # -- summary ----------------------------------------------------------------------------
+    def summary(self) -> Summary | None:
+        """Return the finished run's summary, or None if the run has not finished."""
+        if not self.dir.summary.exists():
+            return None
+        self.check_owner()
+        summary = Summary.read(read_json(self.dir.summary), str(self.dir.summary))
+        if summary.run_id != self.run_id:
+            raise UserError(f"{self.dir.summary} is run {summary.run_id}'s, not {self.run_id}'s")
+        return summary
+
+    def write_summary(self, summary: Summary) -> None:
+        write_json(self.dir.summary, summary.record())
+
+    # -- state ------------------------------------------------------------------------------
+    def state(self, spec: RunSpec) -> dict[str, Any]:
+        """Return {"state": done|running|failed|partial|pending} of the run's training, with
+        "evals" and "expected" (evaluations recorded and implied by its config), the last
+        evaluation's "last_step" / "last_success", "success" (top-5) when done, "missing"
+        (epochs without a record) for a finished run that is incomplete, "error" if failed."""
+        cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
+        summary = self.summary()
+        evals = self.evaluations()
+        out: dict[str, Any] = {"evals": len(evals), "expected": len(eval_epochs(cfg))}
+        if evals:
+            out.update(last_step=evals[-1].step, last_success=evals[-1].success_rate)
+        if summary is not None:
+            lost = self.missing(cfg)
+            return {"state": "done", **out, "success": summary.top5_mean, "missing": lost}
+        if is_locked(self.dir.weights):
+            return {"state": "running", **out}
+        if self.dir.error.exists():
+            return {"state": "failed", "error": str(read_json(self.dir.error).get("error", ""))}
+        if self.dir.ckpt.exists() or evals:
+            return {"state": "partial", **out}
+        return {"state": "pending"}
+
+
+def clean_temporaries(*folders: Path) -> int:
+    """Remove the `.*.tmp` files that an atomic write killed mid-way (SIGKILL) left in
+    `folders`; return how many. Call it only as the run's one writer (holding its lock)."""
+    n = 0
+    for folder in folders:
+        for tmp in folder.glob(".*.tmp") if folder.is_dir() else ():
+            if tmp.is_file():
+                tmp.unlink(missing_ok=True)
+                n += 1
+    return n

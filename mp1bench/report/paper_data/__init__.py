@@ -1,1 +1,0 @@
-"""Packaged data: the paper's numbers (paper.csv) and its Table-1 layout (layout.toml)."""

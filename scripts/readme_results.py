@@ -1,0 +1,67 @@
+"""Write the README's "Results at a glance" block from the committed reports (each report's
+tables/headline.md, the scaling report's tables/summary.md and a figure), so that the README
+states no number or count that the reports do not. `--check` exits 1 if the README is stale.
+
+    python scripts/readme_results.py [--check]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BEGIN = "<!-- results:begin (written by scripts/readme_results.py from the reports) -->"
+END = "<!-- results:end -->"
+REPORTS = [  # (title, report folder, figure)
+    ("Table 1 at the cpu profile", "results/table1_cpu", "figures/iqm.png"),
+    (
+        "Does MP1 overtake DP3 with more training? The cpu profile trained 15x longer",
+        "results/scaling_cpu",
+        "figures/curves_steps.png",
+    ),
+]
+
+
+def _section(title: str, folder: str, figure: str) -> list[str]:
+    base = ROOT / folder
+    lines = [f"### {title}", ""]
+    if not (base / "REPORT.md").exists():
+        return [*lines, f"No report yet: `{folder}` has none.", ""]
+    for name in ("summary.md", "headline.md"):
+        part = base / "tables" / name
+        if part.exists():
+            lines += [part.read_text().strip(), ""]
+    if (base / figure).exists():
+        lines += [f"![{title}]({folder}/{figure})", ""]
+    return [*lines, f"Full report: [{folder}/REPORT.md]({folder}/REPORT.md).", ""]
+
+
+def block() -> str:
+    """Return the block between the markers, markers included."""
+    lines = [BEGIN, ""]
+    for title, folder, figure in REPORTS:
+        lines += _section(title, folder, figure)
+    return "\n".join([*lines, END])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if the README is stale")
+    args = parser.parse_args()
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    start, end = text.index(BEGIN), text.index(END) + len(END)
+    new = text[:start] + block() + text[end:]
+    if args.check:
+        if new != text:
+            print("README.md's results block is stale: run python scripts/readme_results.py")
+            return 1
+        return 0
+    readme.write_text(new)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

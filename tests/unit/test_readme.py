@@ -1,0 +1,59 @@
+"""The README stays true: its results block is the reports' own text, every relative link
+resolves inside the repository, and every command its code blocks show exists."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from mp1bench.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+DOCS = [README, ROOT / "docs" / "GUIDE.md", ROOT / "docs" / "ARCHITECTURE.md"]
+
+
+def _code_lines(text: str) -> list[str]:
+    blocks = re.findall(r"```(?:bash|sh)\n(.*?)```", text, flags=re.S)
+    return [ln.split("#")[0].strip() for b in blocks for ln in b.splitlines() if ln.strip()]
+
+
+def test_the_results_block_is_the_reports_own_text():
+    spec = importlib.util.spec_from_file_location(
+        "readme_results", ROOT / "scripts" / "readme_results.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = README.read_text()
+    start, end = text.index(module.BEGIN), text.index(module.END) + len(module.END)
+    assert text[start:end] == module.block(), "run python scripts/readme_results.py"
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_relative_link_resolves(doc):
+    for target in re.findall(r"\]\(([^)\s]+)\)", doc.read_text()):
+        path = target.split("#")[0]
+        if path and not path.startswith(("http://", "https://", "mailto:")):
+            assert (doc.parent / path).exists(), f"{doc.name} links to missing {target}"
+    assert "../shared" not in doc.read_text()  # nothing outside the repository
+
+
+def test_every_command_in_the_readme_exists():
+    parser = build_parser()
+    commands = set(parser._subparsers._group_actions[0].choices)  # noqa: SLF001
+    targets = set(
+        re.findall(r"^([a-z][\w-]*(?: [a-z][\w-]*)*):", (ROOT / "Makefile").read_text(), re.M)
+    )
+    targets = {t for line in targets for t in line.split()}
+    for line in _code_lines(README.read_text()):
+        words = shlex.split(line)
+        if words[0] == "mp1bench":
+            assert words[1] in commands, line
+            _, extra = parser.parse_known_args(words[1:])  # exits on a bad value
+            assert all("=" in e and not e.startswith("-") for e in extra), (line, extra)
+        elif words[0] == "make":
+            assert words[1] in targets, line

@@ -164,7 +164,10 @@ def scaling_curves(
             )  # fmt: skip
             ax.fill_between(c[x], c["lo"], c["hi"], alpha=0.15, color=colours[method], lw=0)
         if budget is not None:
-            ax.axvline(budget, color="grey", ls=":", lw=1)
+            first = ax is axes.flat[0]
+            ax.axvline(
+                budget, color="grey", ls=":", lw=1, label="cpu profile's steps" if first else None
+            )
         ax.set_xscale("log")
         if xlim is not None:
             ax.set_xlim(*xlim)

@@ -63,6 +63,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     except Preempted as exc:
         print(f"mp1bench: stopped: {exc}; run the same command again to resume", file=sys.stderr)
         return 3
+    except (UserError, OSError):
+        raise  # bad input, a full disk: one line from main, exit 2
     except Exception as exc:  # a method's own bug (a plugin's compute_loss raising, ...)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         print(

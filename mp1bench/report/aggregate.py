@@ -112,16 +112,21 @@ def score_matrix(df: pd.DataFrame, score: str = "top5") -> np.ndarray:
 
 
 def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
-    """Return per method its IQM of top-5 scores over tasks x seeds (percent) with a stratified
-    bootstrap 95% interval, over the tasks where it has at least one done run."""
+    """Return per method its IQM of top-5 scores over tasks x seeds (percent) with a 95%
+    bootstrap interval, over the tasks where it has at least one done run: stratified (seeds
+    resampled within tasks) with two seeds or more, else over tasks (one seed per task leaves
+    no seed to resample); `interval` names which."""
     out = []
     for method, cells in df[df["state"] == "done"].groupby("method", sort=False):
         mat = score_matrix(cells)
         mat = mat[~np.all(np.isnan(mat), axis=1)]
-        point, lo, hi = stats.stratified_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
         seeds = int(np.max(np.sum(~np.isnan(mat), axis=1))) if mat.size else 0
-        if seeds < 2:  # resampling one seed per task gives a point, not an interval
-            lo = hi = float("nan")
+        if seeds >= 2:
+            point, lo, hi = stats.stratified_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
+            interval = "seeds within tasks"
+        else:  # resampling one seed per task gives a point, not an interval: resample tasks
+            point, lo, hi = stats.task_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
+            interval = "tasks"
         out.append(
             {
                 "method": method,
@@ -131,6 +136,7 @@ def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataF
                 "tasks": mat.shape[0],
                 "runs": int(np.sum(~np.isnan(mat))),
                 "seeds": seeds,
+                "interval": interval,
             }
         )
     return pd.DataFrame(out)

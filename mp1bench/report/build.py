@@ -26,6 +26,7 @@ from mp1bench.report.table_defs import TABLES, dedup, label, main_tasks
 from mp1bench.store import results_root as _root
 
 log = logging.getLogger(__name__)
+LINKED = ("per_task",)  # tables too long for REPORT.md: written to their files and linked
 
 
 def _beside(
@@ -177,6 +178,15 @@ def _table_lines(
             continue
         caption = tb.caption_of(title, agg.provenance(cells) if len(cells) else prov, extra)
         tb.write_table(table, tname, caption, tdir)
+        if tname in LINKED:  # one row per task and variant: its own file, linked
+            lines += [
+                f"### {title}",
+                "",
+                f"{len(table)} rows, one per (method, task, variant): "
+                f"[tables/{tname}.md](tables/{tname}.md) (also `.csv`, `.tex`).",
+                "",
+            ]
+            continue
         lines += [
             f"### {title}",
             "",

@@ -49,13 +49,20 @@ def success_vs_time(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path |
 
 
 def learning_curves(df: pd.DataFrame, _tasks: pd.DataFrame, fdir: Path) -> Path | str:
-    """Success per evaluated epoch of the first four tasks (the curves group, else main)."""
+    """Success per evaluated epoch on the tasks of the paper's learning-curve figure (the
+    curves group, else the main runs), or the first four tasks when none of them ran."""
     cg = df[(df.group == "curves")] if (df.group == "curves").any() else agg.main_rows(df)
     cur = agg.curves(cg)
     if not len(cur):
         return "no data (no finished run with evaluations)"
-    keep = list(dict.fromkeys(cur.task))[:4]
-    more = f" First 4 of {len(set(cur.task))} tasks." if len(set(cur.task)) > 4 else ""
+    named = [
+        t for t in paper.LAYOUT.get("learning_curves", {}).get("tasks", []) if t in set(cur.task)
+    ]
+    keep = named or list(dict.fromkeys(cur.task))[:4]
+    which = "the paper's learning-curve tasks that ran" if named else "the first 4"
+    n = len(set(cur.task))
+    more = f" Tasks: {which} ({len(keep)} of the {n})." if n > len(keep) else ""
+    cur = cur.assign(method=cur.method.map(label))
     return plots.learning_curves(
         cur[cur.task.isin(keep)], fdir / "learning_curves.png", _sub(cg) + more
     )
@@ -76,22 +83,23 @@ def success_vs_demos(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path 
 
 
 def success_vs_nfe(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | str:
-    """Success against NFE / DDIM steps (re-evaluations of the final weights)."""
-    nfe_t = tasks[tasks.group.isin(["nfe", "ddim_steps"])].copy()
-    nfe_t["method"] = [
-        m + (" (DDIM steps)" if g == "ddim_steps" else "")
-        for m, g in zip(nfe_t.method, nfe_t.group)
-    ]
-    nfe = agg.sweep(nfe_t, lambda r: r["runtime"].get("nfe", r["runtime"].get("ddim_steps")))
-    if not len(nfe):
+    """Success against NFE (one-step methods) and against DDIM steps (DP3), each on its own
+    axis: re-evaluations of the final weights."""
+    panels = []
+    for group, key, xlabel in (
+        ("nfe", "nfe", "NFE (network evaluations per action chunk)"),
+        ("ddim_steps", "ddim_steps", "DDIM steps (DP3's sampler)"),
+    ):
+        part = agg.sweep(tasks[tasks.group == group], lambda r, k=key: r["runtime"].get(k))
+        if len(part):
+            panels.append((part.assign(method=part.method.map(label)), xlabel))
+    if not panels:
         return "no data (no re-evaluation of an 'nfe' or 'ddim_steps' group)"
-    return plots.sweep_plot(
-        nfe,
-        "NFE (network evaluations per action chunk)",
-        "Success vs NFE (final checkpoint)",
+    return plots.sweep_panels(
+        panels,
+        "Success vs sampling steps (final weights re-evaluated)",
         fdir / "success_vs_nfe.png",
         _sub(df[df.group.isin(["nfe", "ddim_steps"])]),
-        logx=True,
     )
 
 
@@ -101,7 +109,9 @@ def iqm(df: pd.DataFrame, _tasks: pd.DataFrame, fdir: Path) -> Path | str:
     rows = agg.iqm_by_method(main_cells) if (main_cells.state == "done").any() else None
     if rows is None or not len(rows):
         return "no data (no finished run of a plain training group)"
-    return plots.iqm_plot(rows, fdir / "iqm.png", _sub(main_cells))
+    return plots.iqm_plot(
+        rows.assign(method=rows.method.map(label)), fdir / "iqm.png", _sub(main_cells)
+    )
 
 
 FIGURES: dict[str, Figure] = {

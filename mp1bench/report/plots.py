@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import pandas as pd  # noqa: E402
 
 FIGSIZE = (8.0, 5.0)
@@ -25,29 +26,27 @@ def _save(fig: plt.Figure, path: Path, subtitle: str) -> Path:
 
 
 def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Path:
-    """Draw success (%) against inference ms, one labelled point per method (columns method,
-    infer_ms, success, and optional paper_ms/paper_success drawn hollow)."""
-    fig, ax = plt.subplots(figsize=FIGSIZE)
-    for _, p in points.iterrows():
-        ax.scatter(p["infer_ms"], p["success"], s=60)
-        ax.annotate(
-            p["method"], (p["infer_ms"], p["success"]), xytext=(4, 4), textcoords="offset points"
-        )
-        if "paper_ms" in p and pd.notna(p.get("paper_ms")):
-            ax.scatter(
-                p["paper_ms"], p["paper_success"], s=60, facecolors="none", edgecolors="grey"
-            )
-            ax.annotate(
-                f"{p['method']} (paper)",
-                (p["paper_ms"], p["paper_success"]),
-                xytext=(4, -10),
-                textcoords="offset points",
-                color="grey",
-            )
-    ax.set_xscale("log")
-    ax.set_xlabel("inference time per action chunk (ms, log scale)")
-    ax.set_ylabel("success rate (%)")
-    ax.set_title("Success vs inference time (hollow: the paper's numbers)")
+    """Draw success (%) against inference ms per method: ours in the left panel, the paper's
+    (another machine and network size) in the right one, each on its own axes (columns
+    method, infer_ms, success, and optional paper_ms / paper_success)."""
+    paper = "paper_ms" in points and points["paper_ms"].notna().any()
+    fig, axes = plt.subplots(1, 2 if paper else 1, figsize=FIGSIZE, squeeze=False)
+    panels = [("infer_ms", "success", "ours (this harness's profile and machine)")]
+    if paper:
+        panels.append(("paper_ms", "paper_success", "the paper's (RTX 4090, its network size)"))
+    for ax, (x, y, name) in zip(axes[0], panels):
+        for i, (_, p) in enumerate(points.iterrows()):
+            if pd.isna(p.get(x)) or pd.isna(p.get(y)):
+                continue
+            ax.scatter(p[x], p[y], s=60, color=f"C{i}", label=p["method"])
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("ms per action chunk (log)")
+        ax.set_title(name, fontsize=9)
+        ax.set_ylim(0, 100)
+    axes[0][0].set_ylabel("success rate (%)")
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("Success vs inference time: two machines, two sizes, two panels", fontsize=10)
     return _save(fig, path, subtitle)
 
 
@@ -77,6 +76,28 @@ def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
     return _save(fig, path, subtitle)
 
 
+def sweep_panels(
+    panels: list[tuple[pd.DataFrame, str]], title: str, path: Path, subtitle: str
+) -> Path:
+    """Draw mean success (%) against x per method with error bars, one panel per (sweep,
+    x label) on its own log axis, ticked at every measured x (columns method, x, mean,
+    std)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=FIGSIZE, squeeze=False, sharey=True)
+    for ax, (sweep, xlabel) in zip(axes[0], panels):
+        for method, g in sweep.groupby("method", sort=False):
+            ax.errorbar(g["x"], g["mean"], yerr=g["std"].fillna(0), marker="o", capsize=3,
+                        label=method)  # fmt: skip
+        ax.set_xscale("log")
+        xs = sorted({float(v) for v in sweep["x"]})
+        ax.set_xticks(xs, [f"{v:g}" for v in xs])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel(xlabel)
+        ax.legend(fontsize=8)
+    axes[0][0].set_ylabel("success rate (%)")
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path, subtitle)
+
+
 def sweep_plot(
     sweep: pd.DataFrame, xlabel: str, title: str, path: Path, subtitle: str, logx: bool = False
 ) -> Path:
@@ -97,34 +118,47 @@ def sweep_plot(
 def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     """Draw each method's IQM (%) with its 95% interval as a horizontal bar (columns method,
     iqm, lo, hi)."""
+    iqm = iqm.sort_values("iqm")
     fig, ax = plt.subplots(figsize=FIGSIZE)
-    y = range(len(iqm))
-    ax.hlines(list(y), iqm["lo"], iqm["hi"], lw=8, alpha=0.4)
-    ax.plot(iqm["iqm"], list(y), "k|", ms=16)
-    ax.set_yticks(list(y), list(iqm["method"]))
-    ax.set_xlabel("IQM of top-5 success over tasks x seeds (%), 95% stratified bootstrap CI")
+    y = list(range(len(iqm)))
+    ax.hlines(y, iqm["lo"], iqm["hi"], lw=10, alpha=0.35, color="C0", label="95% bootstrap CI")
+    ax.plot(iqm["iqm"], y, "k|", ms=22, mew=2, label="IQM")
+    for yi, (_, r) in zip(y, iqm.iterrows()):
+        ax.annotate(f"{r['iqm']:.1f}", (r["iqm"], yi), xytext=(0, 12), textcoords="offset points",
+                    ha="center", fontsize=8)  # fmt: skip
+    ax.set_yticks(y, [str(m) for m in iqm["method"]])
+    ax.set_ylim(-0.6, len(y) - 0.4)
+    kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
+    how = "tasks resampled (one seed per task)" if kinds == {"tasks"} else "stratified over seeds"
+    ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); 95% bootstrap CI, {how}")
     ax.set_title("Interquartile mean per method")
+    ax.legend(fontsize=8, loc="lower right")
     return _save(fig, path, subtitle)
 
 
 def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: str) -> Path:
-    """Draw our success (%) against the paper's, one point per method and column (columns
-    method, column, ours, paper), with the diagonal y = x."""
-    fig, ax = plt.subplots(figsize=FIGSIZE)
-    for method, g in points.groupby("method", sort=False):
-        colour = ax.scatter([], [], label=method).get_facecolor()[0]
-        for _, p in g.iterrows():  # triangles: one-task columns; circles: difficulty groups
-            marker = "^" if p.get("kind") == "task" else "o"
-            ax.scatter(p["paper"], p["ours"], color=colour, marker=marker)
-            ax.annotate(p["column"], (p["paper"], p["ours"]), xytext=(3, 3), fontsize=6,
-                        textcoords="offset points")  # fmt: skip
-    ax.plot([0, 100], [0, 100], color="grey", linewidth=0.8, linestyle="--")
-    ax.set_xlim(0, 100)
-    ax.set_ylim(0, 100)
-    ax.set_xlabel("paper: success rate (%)")
-    ax.set_ylabel("ours: success rate (%)")
+    """Draw, per column the paper reports (rows) and method (colours, offset within a row),
+    our success (%) as a filled dot and the paper's as a hollow one, joined by a line: one
+    scale (success %), the legend saying which is which (columns method, column, ours,
+    paper)."""
+    columns = list(dict.fromkeys(points["column"]))
+    methods = list(dict.fromkeys(points["method"]))
+    fig, ax = plt.subplots(figsize=(FIGSIZE[0], max(FIGSIZE[1], 0.55 * len(columns) + 1.5)))
+    step = 0.7 / max(len(methods), 1)
+    for i, method in enumerate(methods):
+        colour = f"C{i}"
+        g = points[points["method"] == method]
+        ys = [columns.index(c) + (i - (len(methods) - 1) / 2) * step for c in g["column"]]
+        ax.hlines(ys, g["ours"], g["paper"], color=colour, lw=1, alpha=0.5)
+        ax.scatter(g["ours"], ys, color=colour, s=28, label=f"{method}: ours")
+        ax.scatter(g["paper"], ys, facecolors="none", edgecolors=colour, s=28)
+    ax.scatter([], [], facecolors="none", edgecolors="grey", s=28, label="hollow: the paper's")
+    ax.set_yticks(range(len(columns)), [c.replace("_", " ") for c in columns])
+    ax.invert_yaxis()
+    ax.set_xlim(-2, 102)
+    ax.set_xlabel("success rate (%): filled ours, hollow the paper's (same scale)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="lower right")
     return _save(fig, path, subtitle)
 
 

@@ -106,6 +106,7 @@ def iqm_table(df: pd.DataFrame, _tasks: pd.DataFrame) -> pd.DataFrame:
     """Return IQM [bootstrap CI] per method and P(reference > method) of the plain training
     runs (the reference: the experiment's, in `df.attrs["reference"]`)."""
     ref = df.attrs.get("reference")
+    poi_col = f"P({label(ref)} > method)" if ref else "P(improvement)"
     main_cells = agg.main_rows(df)
     iqm = agg.iqm_by_method(main_cells) if len(main_cells) else pd.DataFrame()
     rows = []
@@ -116,7 +117,6 @@ def iqm_table(df: pd.DataFrame, _tasks: pd.DataFrame) -> pd.DataFrame:
             else None
         )
         one = r["seeds"] < 2
-        ci = "no interval: 1 seed per task" if one else f"{r['lo']:.1f}, {r['hi']:.1f}"
         if poi and one:
             p_txt = f"{poi[0]:.2f} [no interval: 1 seed per task]"
         else:
@@ -126,11 +126,14 @@ def iqm_table(df: pd.DataFrame, _tasks: pd.DataFrame) -> pd.DataFrame:
                 "Method": label(r["method"]),
                 "Tasks": r["tasks"],
                 "Runs": r["runs"],
-                "IQM %": f"{r['iqm']:.1f} [{ci}]",
-                "P(MP1 > method)": p_txt,
+                "IQM % [95% CI]": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]",
+                "CI resamples": r["interval"],
+                poi_col: p_txt,
             }
         )
-    return pd.DataFrame(rows, columns=["Method", "Tasks", "Runs", "IQM %", "P(MP1 > method)"])
+    return pd.DataFrame(
+        rows, columns=["Method", "Tasks", "Runs", "IQM % [95% CI]", "CI resamples", poi_col]
+    )
 
 
 @dataclass(frozen=True)
@@ -267,11 +270,11 @@ TABLES = (
     TableDef(
         "iqm",
         "IQM and probability of improvement",
-        "IQM of top-5 scores over tasks x seeds with a stratified bootstrap 95% CI "
-        "(2000 resamplings of seeds within tasks, RNG seed 0); P(MP1 > X) averaged "
-        "over the tasks both have. With one seed per task there is nothing to resample and no "
-        "interval is given: read the per-task Wilson intervals, which show how wide 10-20 "
-        "episodes leave each number",
+        "IQM of top-5 scores over tasks x seeds with a 95% bootstrap CI (2000 resamplings, "
+        "RNG seed 0): of seeds within tasks (stratified) with two seeds or more; with one seed "
+        "per task, of the tasks, the uncertainty from which tasks were run ('CI resamples' "
+        "says which). P(reference > X), the experiment's reference method against X, averaged "
+        "over the tasks both have; with one seed per task it has no interval",
         iqm_table,
         cells="main",
     ),

@@ -15,10 +15,29 @@ def did_you_mean(kind: str, name: str, known: Iterable[str]) -> str:
     """Return the one-line message for an unknown `name` of `kind`, suggesting the closest of
     `known` (every "did you mean" of the project is written here)."""
     known = sorted(known)
-    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.5)
+    alias = ALIASES.get(str(name).lower())
+    close = [alias] if alias in known else difflib.get_close_matches(str(name), known, 1, 0.5)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     listing = ", ".join(known) if known else "(none)"
+    if len(known) > 12 and close:  # a long list helps less than the one name
+        listing = f"{len(known)} names (`mp1bench config METHOD` prints the settings)"
     return f"unknown {kind} {name!r}.{hint} Known: {listing}"
+
+
+ALIASES = {  # names users bring from other codebases, and what they are called here
+    "learning_rate": "lr",
+    "learningrate": "lr",
+    "num_epochs": "epochs",
+    "n_epochs": "epochs",
+    "batch": "batch_size",
+    "bs": "batch_size",
+    "num_demos": "n_demos",
+    "demos": "n_demos",
+    "n_points": "num_points",
+    "points": "num_points",
+    "num_inference_steps": "ddim_steps",
+    "guidance_scale": "cfg_scale",
+}
 
 
 def check_keys(kind: str, data: Mapping[str, Any], known: Iterable[str]) -> None:

@@ -88,3 +88,9 @@ def test_eval_epochs_list_is_honoured_and_in_the_run_id_only_when_set():
 def test_eval_epochs_must_be_increasing_epochs_of_the_run(items):
     with pytest.raises(UserError, match="eval_epochs"):
         apply_overrides(TrainConfig(epochs=20), items)
+
+
+def test_a_key_from_another_codebase_gets_its_name_here(capsys):
+    assert main(["train", "mp1", "door-open", "learning_rate=1e-3"]) == 2
+    err = capsys.readouterr().err
+    assert "Did you mean 'lr'?" in err and len(err.strip().splitlines()) == 1

@@ -287,6 +287,8 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
             f"the gap does not narrow ({gap_late:+.1f} points at the end), so the cpu Table 1's "
             "order is not only the short budget's"
         )
+    if len(last) < 2:  # one task cannot speak for the suite
+        verdict = f"on this one task so far, {verdict}"
     unfinished = points[(points.group == first) & (points.state != "done")]
     evaluated = points[points.step.notna()]
     under_way = "Some of this is from runs still under way (dashed; * in the tables). "

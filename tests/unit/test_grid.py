@@ -33,7 +33,7 @@ def _exp(tmp_path, name=None, grid="main", methods='["mp1"]', variants='[{name =
     ("kwargs", "match"),
     [
         ({"name": "../../../escaped"}, "experiment name '../../../escaped'"),
-        ({"name": "/tmp/abs"}, "experiment name '/tmp/abs'"),
+        ({"name": "/abs/escaped"}, "experiment name '/abs/escaped'"),
         ({"grid": "../up"}, "grid name"),
         ({"variants": '[{name = "x/../../y"}]'}, "variant of"),
         ({"variants": '[{name = ""}]'}, "name '' must be"),

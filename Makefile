@@ -25,11 +25,14 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# the test files spread over the cores (pytest-xdist; a file's tests stay on one worker)
+PYTEST_PARALLEL ?= -n auto --maxprocesses 4 --dist loadfile
+
 test: $(STAMP)
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q $(PYTEST_PARALLEL)
 
 test-fast: $(STAMP)
-	$(VENV)/bin/pytest -q tests/unit
+	$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) tests/unit
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

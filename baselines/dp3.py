@@ -9,8 +9,8 @@ import torch.nn.functional as F
 from diffusers import DDIMScheduler, DDPMScheduler
 
 from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
+from mp1bench.interface import Shapes
 from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
-from mp1bench.policy import Shapes
 
 
 @dataclass(frozen=True)

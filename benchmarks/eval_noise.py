@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mp1bench.records.layout import RunDir
 from mp1bench.runner import expand
-from mp1bench.store import RunDir
 from mp1bench.train import Trainer
 
 

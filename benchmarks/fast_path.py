@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from mp1bench.interface import Shapes
 from mp1bench.latency import alternate, build_policy, random_batch
-from mp1bench.policy import Shapes
 
 PATH_MODES = ("plain", "fast", "fast+compile")
 

@@ -18,10 +18,10 @@ from typing import Any
 import torch
 
 from mp1bench.config import TrainConfig, apply_overrides
+from mp1bench.interface import Shapes
 from mp1bench.latency import build_policy, measure_latency, random_batch
 from mp1bench.loggers import NullLogger
 from mp1bench.nn.ema import EMA
-from mp1bench.policy import Shapes
 from mp1bench.profiles import load_profile
 from mp1bench.train import steps
 
@@ -50,8 +50,8 @@ def run_tests() -> list[str]:
 
 def latency_table(device: torch.device, results: Path) -> list[str]:
     """Return the paper-size latency rows as Markdown (and save them for the cost model)."""
+    from mp1bench.files import write_json
     from mp1bench.report.tables import latency_markdown
-    from mp1bench.store import write_json
 
     rows = measure_latency(METHODS, "paper", device, reps=20, train=True)
     write_json(results / "latency" / f"{device.type}_paper.json", rows)

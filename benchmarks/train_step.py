@@ -10,8 +10,8 @@ import numpy as np
 import torch
 
 from mp1bench.evaluate import time_calls
+from mp1bench.interface import Shapes
 from mp1bench.policies.mp1 import MP1Config, MP1Policy
-from mp1bench.policy import Shapes
 
 SIZES = {"cpu": (64, 128, 256), "paper": (512, 1024, 2048)}
 

@@ -203,6 +203,12 @@ class TrainConfig:
     # has one; "final" tasks: the mean over the last chunk's tail, so 0, 0.5 or 1)
     success_rule: str = "task"
     ckpt_every: int = 50
+    # also checkpoint at the end of an epoch once this many minutes passed since the last
+    # checkpoint (0: by epochs only); one ckpt.pt is kept, replaced atomically
+    ckpt_every_min: float = field(default=0.0, metadata=INFERENCE_ONLY)
+    # evaluation envs stepped in this many worker processes (1: in this process); the
+    # per-episode results are the same either way
+    eval_workers: int = field(default=1, metadata=INFERENCE_ONLY)
     num_threads: int = 0  # 0 leaves torch's default
     device: str = field(default="auto", metadata=INFERENCE_ONLY)
     # evaluation's predict_action: plain | fast (noise buffer) | compile (fast + torch.compile,
@@ -234,8 +240,10 @@ class TrainConfig:
         check_positive("train", "ema_power", self.ema_power)
         for name in ("weight_decay", "warmup_steps", "schedule_epochs", "demo_seed"):
             check_positive("train", name, getattr(self, name), strict=False)
-        for name in ("num_threads", "eval_video"):
+        for name in ("num_threads", "eval_video", "ckpt_every_min"):
             check_positive("train", name, getattr(self, name), strict=False)
+        if self.eval_workers < 1:
+            raise UserError(f"train.eval_workers={self.eval_workers} must be at least 1")
         check_range("train", "ema_max", self.ema_max, 0.0, 1.0, open_hi=True)
         if len(self.betas) != 2:
             raise UserError(f"train.betas={list(self.betas)} must be two numbers")

@@ -2,7 +2,7 @@
 that does not conform is refused in one line (naming the plugin, its package and what is
 missing) before any demo is made or any step trained.
 
-A policy plugin may subclass `mp1bench.policy.Policy` or implement the interface by hand (an
+A policy plugin may subclass `mp1bench.interface.Policy` or implement the interface by hand (an
 `nn.Module` with `name`, `config_class`, `__init__(config, shapes)`, `set_normalizer`,
 `compute_loss`, `predict_action` and `nfe`); a hand-written one is given the members that have
 a default (`act`, `network`, `version`, `train_defaults`, `diagnostics`) through
@@ -19,7 +19,7 @@ from typing import Any
 from torch import nn
 
 from mp1bench.errors import UserError
-from mp1bench.policy import Policy, PolicyDefaults
+from mp1bench.interface import Policy, PolicyDefaults
 
 POLICY_METHODS = ("set_normalizer", "compute_loss", "predict_action")
 SUITE_METHODS = ("task_names", "task_info", "make_env", "expert")
@@ -101,7 +101,7 @@ def check_policy(ep: metadata.EntryPoint, obj: Any) -> type:
         what = problems[0] if problems[0].startswith("it is") else f"it needs {'; '.join(problems)}"
         raise UserError(
             f"policy plugin {plugin_label(ep)} does not meet the policy contract: {what} "
-            "(see baselines/README.md, or subclass mp1bench.policy.Policy)"
+            "(see baselines/README.md, or subclass mp1bench.interface.Policy)"
         )
     return with_defaults(obj)
 

@@ -20,8 +20,8 @@ import torch
 
 from mp1bench import profiles, registry
 from mp1bench.evaluate import time_calls
+from mp1bench.interface import Batch, Shapes
 from mp1bench.nn.normalizer import MinMaxNormalizer
-from mp1bench.policy import Batch, Shapes
 
 #: Batch of one timed training step per size (the profiles' batch sizes).
 TRAIN_BATCH = {"paper": 128, "cpu": 32, "smoke": 32}

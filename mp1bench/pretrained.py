@@ -18,8 +18,8 @@ import torch
 from mp1bench import registry
 from mp1bench.config import RunSpec
 from mp1bench.errors import UserError
-from mp1bench.policy import Shapes
-from mp1bench.store import RunDir
+from mp1bench.interface import Shapes
+from mp1bench.records.layout import RunDir
 
 WEIGHTS_SCHEMA = 1
 """Version of final.pt's layout: 1 adds `schema`, `shapes`, `policy_config` to `ema`, `spec`."""
@@ -139,7 +139,7 @@ def evaluate_weights(
     """Return the evaluation record of a finished run's weights on its task: the run's own
     episodes (or the first `episodes` of its evaluation seeds), under `runtime` settings;
     videos (eval_video=K) go under `out`. Nothing else is written."""
-    from mp1bench.evaluate.runs import RunEvaluator
+    from mp1bench.evaluate.evaluator import RunEvaluator
     from mp1bench.train.steps import choose_device
 
     policy, spec, cfg = load_run(where, runtime, results)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mp1bench.store import write_atomic
+from mp1bench.files import write_atomic
 
 CLOUD_COLOUR = np.array([31, 119, 180], dtype=np.uint8)
 SUCCESS = np.array([44, 160, 44], dtype=np.uint8)  # green bar once the episode has succeeded

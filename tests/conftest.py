@@ -3,6 +3,9 @@ torch thread per test process (the tests' nets are tiny: a second thread buys no
 and costs up to 7x when a sweep or another test process shares the cores)."""
 
 import os
+import sys
+import tomllib
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before torch is imported, also for subprocesses
 
@@ -16,6 +19,14 @@ torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
 def data_root(tmp_path_factory):
     """A session-wide demo root (demos are reused across tests, as in real use)."""
     return tmp_path_factory.mktemp("data")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _results_outside_the_project(tmp_path_factory):
+    """Results and demos of a test that names no root land in the session's temporary folder,
+    never in the project's results/ or data/ (a command's default roots are the project's)."""
+    for env, name in (("MP1BENCH_RESULTS", "results"), ("MP1BENCH_DATA", "default-data")):
+        os.environ.setdefault(env, str(tmp_path_factory.mktemp(name)))
 
 
 @pytest.fixture(autouse=True)
@@ -49,3 +60,66 @@ def plugin_entry_points(monkeypatch):
         extra.append(metadata.EntryPoint(name, value, group))
 
     return add
+
+
+ROOT = Path(__file__).resolve().parents[1]
+PLUGIN_PROJECTS = {
+    "fake": ROOT / "tests" / "fixtures" / "fakeplugin",
+    "example_policy": ROOT / "examples" / "plugin_policy",
+    "example_suite": ROOT / "examples" / "plugin_suite",
+}
+
+
+def write_dist_info(site: Path, project: Path) -> None:
+    """Write the dist-info of plugin `project` (its name and entry points, read from its
+    pyproject.toml) into `site`: with `site` and `project` on the path, importlib.metadata sees
+    the plugin as installed, in this process and in every subprocess, and nothing is installed."""
+    meta = tomllib.loads((project / "pyproject.toml").read_text())["project"]
+    name = meta["name"].replace("-", "_")
+    info = site / f"{name}-{meta['version']}.dist-info"
+    info.mkdir(parents=True, exist_ok=True)
+    (info / "METADATA").write_text(
+        f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n"
+    )
+    groups = meta.get("entry-points", {})
+    text = "".join(
+        f"[{group}]\n" + "".join(f"{k} = {v}\n" for k, v in points.items()) + "\n"
+        for group, points in groups.items()
+    )
+    (info / "entry_points.txt").write_text(text)
+
+
+@pytest.fixture(scope="module")
+def plugins_on_path(tmp_path_factory):
+    """Return use(*names): make the named plugin projects of PLUGIN_PROJECTS importable and
+    registered (dist-info in a temporary site folder, on sys.path and PYTHONPATH, so Slurm jobs
+    and subprocesses see them too); undone after the module. The user's environment is never
+    touched."""
+    from mp1bench import registry
+
+    site = tmp_path_factory.mktemp("plugin-site")
+    added: list[str] = []
+    old_pythonpath = os.environ.get("PYTHONPATH")
+
+    def use(*names: str) -> None:
+        for name in names:
+            project = PLUGIN_PROJECTS[name]
+            write_dist_info(site, project)
+            for path in (str(site), str(project)):
+                if path not in sys.path:
+                    sys.path.insert(0, path)
+                    added.append(path)
+        os.environ["PYTHONPATH"] = os.pathsep.join(
+            [*dict.fromkeys(added), *([old_pythonpath] if old_pythonpath else [])]
+        )
+        registry.refresh()
+
+    yield use
+    for path in added:
+        if path in sys.path:
+            sys.path.remove(path)
+    if old_pythonpath is None:
+        os.environ.pop("PYTHONPATH", None)
+    else:
+        os.environ["PYTHONPATH"] = old_pythonpath
+    registry.refresh()

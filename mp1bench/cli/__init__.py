@@ -1,6 +1,6 @@
 """The `mp1bench` console script; the only place that turns errors into exit statuses.
 
-One module per group of commands (`inspect`, `runs`, `sweep`, `outputs`), each holding its
+One module per group of commands (`inspect`, `make`, `sweep`, `outputs`), each holding its
 commands and the functions that add their parsers."""
 
 from __future__ import annotations
@@ -10,22 +10,22 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from mp1bench.cli import inspect, outputs, runs, sweep
+from mp1bench.cli import inspect, make, outputs, sweep
 from mp1bench.cli.common import Parser
 from mp1bench.errors import UserError
 
 ADD_COMMANDS = (
     inspect.add_list,
     inspect.add_config,
-    runs.add_train,
-    runs.add_eval,
+    make.add_train,
+    make.add_eval,
     sweep.add_sweep_and_status,
     outputs.add_report,
     outputs.add_latency,
     inspect.add_tasks,
     inspect.add_show,
-    runs.add_demos,
-    runs.add_import_minari,
+    make.add_demos,
+    make.add_import_minari,
 )
 
 

@@ -55,9 +55,17 @@ def at_least_one(text: str) -> int:
 def add_roots(p: argparse.ArgumentParser, results: bool = True, data: bool = True) -> None:
     """Add the --results and --data options (where records and weights, and demos, go)."""
     if results:
-        p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
+        p.add_argument(
+            "--results",
+            default=None,
+            help="results root (default $MP1BENCH_RESULTS, else the project's results/)",
+        )
     if data:
-        p.add_argument("--data", default=None, help="demo root (default $MP1BENCH_DATA or ./data)")
+        p.add_argument(
+            "--data",
+            default=None,
+            help="demo root (default $MP1BENCH_DATA, else the project's data/)",
+        )
 
 
 def add_store_options(p: argparse.ArgumentParser, seed_help: str) -> None:

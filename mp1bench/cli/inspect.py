@@ -82,7 +82,7 @@ def _cmd_tasks_check(args: argparse.Namespace) -> int:
 
     from mp1bench import registry
     from mp1bench.envs.check import check_tasks, format_checks, to_json
-    from mp1bench.store import write_atomic, write_json
+    from mp1bench.files import write_atomic, write_json
 
     tasks = split(args.tasks) or [t for s in registry.all_suites().values() for t in s.task_names()]
     tasks = [registry.find_task(t)[1].name for t in tasks]  # unknown names fail here, at once
@@ -103,7 +103,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
     from mp1bench import registry
     from mp1bench.envs.show import figure_task, figure_tasks
-    from mp1bench.store import results_root
+    from mp1bench.records.layout import results_root
 
     if args.table1:
         names = [
@@ -196,5 +196,9 @@ def add_show(sub: Any) -> None:
         "--out",
         help="PNG to write (default <results>/reports/show/TASK.png; --table1: docs/tasks.png)",
     )
-    p.add_argument("--results", default=None, help="results root (default $MP1BENCH_RESULTS)")
+    p.add_argument(
+        "--results",
+        default=None,
+        help="results root (default $MP1BENCH_RESULTS, else the project's results/)",
+    )
     p.set_defaults(func=_cmd_show)

@@ -21,9 +21,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_latency(args: argparse.Namespace) -> int:
     from mp1bench import registry
+    from mp1bench.files import write_json
     from mp1bench.latency import measure_latency
+    from mp1bench.records.layout import results_root
     from mp1bench.report.tables import latency_markdown
-    from mp1bench.store import results_root, write_json
 
     reps = args.reps or (20 if args.size == "paper" else 50)
     methods = split(args.methods) or registry.POLICIES.names()

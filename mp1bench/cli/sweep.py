@@ -37,9 +37,9 @@ def _expansion(args: argparse.Namespace):
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mp1bench.records.layout import results_root
     from mp1bench.runner import executors, experiment_names, slurm
     from mp1bench.runner.status import pending, split_in_run
-    from mp1bench.store import results_root
     from mp1bench.train.steps import training_device
 
     exp = _expansion(args)
@@ -142,8 +142,11 @@ def _result(handle) -> dict:
 
 
 def _print_status(exp, results) -> int:
+    from mp1bench.records.layout import no_records_note
     from mp1bench.runner.status import describe, job_state
 
+    if note := no_records_note(results):
+        print(f"note: {note}", file=sys.stderr)
     rows = [job_state(j, results) for j in exp.jobs]
     print(f"{'group':12s} {'variant':18s} {'method':11s} {'task':22s} seed {'run_id':12s} state")
     for r in rows:

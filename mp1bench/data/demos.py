@@ -51,8 +51,10 @@ def eval_seed(seed: int, episode: int) -> int:
 
 
 def data_root(root: str | Path | None = None) -> Path:
-    """Return the demo root: `root`, else $MP1BENCH_DATA, else ./data."""
-    return Path(root if root is not None else os.environ.get("MP1BENCH_DATA", "data"))
+    """Return the demo root: `root`, else $MP1BENCH_DATA, else the project's data/."""
+    from mp1bench.project import default_root
+
+    return default_root("data", "MP1BENCH_DATA", root)
 
 
 def demo_path(

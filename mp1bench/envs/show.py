@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from mp1bench import registry
-from mp1bench.store import write_atomic
+from mp1bench.files import write_atomic
 
 COLOURS = {0: "#9e9e9e", 1: "#1f77b4", 2: "#d62728"}  # rest, robot, objects
 NAMES = {0: "rest", 1: "robot", 2: "objects"}
@@ -88,7 +88,7 @@ def _save(fig: Any, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     plt.close(fig)
     write_atomic(Path(out), buf.getvalue())
     return Path(out)

@@ -1,5 +1,5 @@
 """Evaluation: rollouts of a policy in its task's envs (`rollout`), and the evaluation of a
-run's policy with its seeds, envs, inference path, videos and variants (`runs`)."""
+run's policy with its seeds, envs, inference path, videos and variants (`evaluator`)."""
 
 from mp1bench.evaluate.rollout import (
     LATENCY_CALLS,

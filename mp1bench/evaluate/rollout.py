@@ -14,6 +14,7 @@ import torch
 from tqdm.auto import tqdm
 
 from mp1bench.errors import UserError
+from mp1bench.evaluate.workers import StepOutcome, step_chunk
 from mp1bench.video import EpisodeVideo
 
 ActFn = Callable[[dict[str, torch.Tensor], Sequence[torch.Generator]], torch.Tensor]
@@ -163,9 +164,8 @@ def rollout(
                 if ep.video is not None:
                     ep.video.add(ep.steps, ep.env.render_rgb(), ep.history[-1]["point_cloud"])
             actions = _act(act, active, device, result, len(envs) > 1, action_dim)
-            for ep, chunk in zip(active, actions):
-                _run_chunk(ep, chunk, n_obs_steps, success_rule, early_stop, max_steps)
-                bar.update(int(ep.done))
+            _run_chunks(active, actions, n_obs_steps, success_rule, early_stop, max_steps)
+            bar.update(sum(ep.done for ep in active))
         for ep in episodes:
             _finish(ep, result, success_rule)
     bar.close()
@@ -229,26 +229,44 @@ def _timed(fn: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
     return out, (time.perf_counter() - start) * 1e3
 
 
-def _run_chunk(
-    ep: _Episode,
-    chunk: np.ndarray,
+def _plan(
+    ep: _Episode, n_obs_steps: int, success_rule: str, early_stop: bool, max_steps: int | None
+) -> tuple[int, bool, int]:
+    """Return `step_chunk`'s (read_last, stop_on_success, remaining) for episode `ep`."""
+    limit = max_steps or getattr(ep.env, "episode_length", None) or 10**9
+    stop_on_success = early_stop and success_rule == "any" and ep.tail is None
+    return n_obs_steps, stop_on_success, limit - ep.steps
+
+
+def _run_chunks(
+    active: list[_Episode],
+    actions: np.ndarray,
     n_obs_steps: int,
     success_rule: str,
     early_stop: bool,
     max_steps: int | None,
 ) -> None:
-    env = ep.env
-    skip = bool(getattr(env, "can_skip_observe", False))
+    """Step every active episode through its action chunk: envs in worker processes all at
+    once (`submit_chunk`), in-process envs one after another; the outcomes are applied in
+    episode order either way."""
+    plans = [_plan(ep, n_obs_steps, success_rule, early_stop, max_steps) for ep in active]
+    remote = [hasattr(ep.env, "submit_chunk") for ep in active]
+    for ep, chunk, plan, far in zip(active, actions, plans, remote):
+        if far:
+            ep.env.submit_chunk(chunk, *plan)
+    for ep, chunk, plan, far in zip(active, actions, plans, remote):
+        outcomes = ep.env.chunk_outcomes() if far else step_chunk(ep.env, chunk, *plan)
+        _apply(ep, outcomes, success_rule, early_stop, plan[2])
+
+
+def _apply(
+    ep: _Episode, outcomes: list[StepOutcome], success_rule: str, early_stop: bool, remaining: int
+) -> None:
     stop_early = early_stop and success_rule == "any"
-    limit = max_steps or getattr(env, "episode_length", 10**9)
-    for i, a in enumerate(chunk):
-        read = not skip or i >= len(chunk) - n_obs_steps  # the frames the next call reads
-        obs, reward, terminated, truncated, info = env.step(a) if read else env.step(a, False)
+    for i, (obs, reward, terminated, truncated, success) in enumerate(outcomes):
         ep.history.append(obs)
-        ep.record_step(float(reward), bool(info.get("success", False)))
-        ep.done = terminated or truncated or ep.steps >= limit or (stop_early and ep.ever)
-        if ep.done:
-            break
+        ep.record_step(reward, success)
+        ep.done = terminated or truncated or i + 1 >= remaining or (stop_early and ep.ever)
     ep.end_chunk()
     ep.done = ep.done or (stop_early and ep.ever)
 

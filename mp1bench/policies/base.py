@@ -12,10 +12,10 @@ import torch
 
 from mp1bench.config import check_choice, check_positive
 from mp1bench.errors import UserError
+from mp1bench.interface import Batch, Policy, Shapes
 from mp1bench.nn.encoder import ObsEncoder
 from mp1bench.nn.unet import TIME_COMBINES, ConditionalUnet1D
 from mp1bench.policies.fast import FastPredict
-from mp1bench.policy import Batch, Policy, Shapes
 
 
 @dataclass(frozen=True)

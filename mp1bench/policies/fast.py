@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from mp1bench.policy import Batch
+from mp1bench.interface import Batch
 
 
 class FastPredict:

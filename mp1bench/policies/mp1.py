@@ -13,10 +13,10 @@ from torch import nn
 from torch.func import jvp
 
 from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
+from mp1bench.interface import Shapes
 from mp1bench.nn.dispersive import SCALES, dispersive_loss
 from mp1bench.nn.precision import at_least_fp32, in_fp32
 from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
-from mp1bench.policy import Shapes
 
 UFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 

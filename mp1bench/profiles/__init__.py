@@ -41,6 +41,7 @@ class Profile:
     suite: dict[str, dict[str, Any]] = field(default_factory=dict)  # suite -> {"train": {...}}
 
     reduced: bool = True  # a smaller scale than the paper's, whose numbers are not comparable
+    scratch: bool = False  # throwaway runs (smoke): their records are kept where git ignores them
 
     @property
     def full_scale(self) -> bool:
@@ -69,10 +70,11 @@ def load_profile(name: str) -> Profile:
         policy=data.get("policy", {}),
         suite=data.get("suite", {}),
         reduced=bool(data.get("reduced", bool(data.get("deviations")))),
+        scratch=bool(data.get("scratch", False)),
     )
 
 
-PROFILE_KEYS = ("description", "deviations", "reduced", "train", "policy", "suite")
+PROFILE_KEYS = ("description", "deviations", "reduced", "scratch", "train", "policy", "suite")
 
 
 def check_profile(name: str, data: dict[str, Any]) -> None:
@@ -219,4 +221,21 @@ def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, Tr
     train_rt, policy_rt = split_overrides(list(runtime or []), cls)
     pcfg = apply_overrides(cls.config_class(), dict(spec.policy), what=f"policy {spec.method}")
     tcfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
+    tcfg = apply_overrides(tcfg, profile_runtime(spec.profile, spec.task), what="profile")
     return apply_overrides(pcfg, policy_rt), apply_overrides(tcfg, train_rt)
+
+
+def profile_runtime(profile: str, task: str) -> dict[str, Any]:
+    """Return the profile's inference-only train settings (where and how a run goes, e.g.
+    `eval_workers`, `ckpt_every_min`): not in the spec, so `configs_of` applies them from the
+    profile; {} for a profile file that is gone."""
+    inference_only = {
+        f.name for f in dataclasses.fields(TrainConfig) if f.metadata.get("inference_only")
+    }
+    try:
+        prof = load_profile(profile)
+        suite = registry.find_task(task)[0].name
+    except UserError:
+        return {}
+    train = {**prof.train, **prof.suite.get(suite, {}).get("train", {})}
+    return {k: v for k, v in train.items() if k in inference_only}

@@ -11,9 +11,17 @@ from typing import Any
 
 from mp1bench.config import RunSpec, TrainConfig, apply_overrides, eval_epochs, to_dict
 from mp1bench.errors import UserError
+from mp1bench.files import (
+    append_jsonl,
+    read_json,
+    read_jsonl,
+    write_atomic,
+    write_json,
+    write_jsonl,
+)
+from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import is_locked
 from mp1bench.records.schema import Evaluation, Summary
-from mp1bench.store import RunDir, append_jsonl, read_json, read_jsonl, write_json, write_jsonl
 
 VARIANT_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_=.+-")
 
@@ -27,6 +35,18 @@ def check_name(kind: str, name: str) -> str:
             "with a dot): it names a file"
         )
     return name
+
+
+SCRATCH_IGNORE = "# the records of a throwaway (scratch) profile's run: never committed\n*\n"
+
+
+def _is_scratch(profile: str) -> bool:
+    from mp1bench.profiles import load_profile
+
+    try:
+        return load_profile(profile).scratch
+    except UserError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -49,6 +69,8 @@ class RunRecords:
                 raise UserError(f"{self.dir.spec} holds another spec; the run folder is corrupt")
             return
         write_json(self.dir.spec, {"run_id": spec.run_id, "spec": stored})
+        if _is_scratch(spec.profile):  # a throwaway run (smoke): git never sees its records
+            write_atomic(self.dir.path / ".gitignore", SCRATCH_IGNORE.encode())
 
     def check_owner(self) -> None:
         """Raise UserError when the folder's spec.json is another run's (a copied folder)."""

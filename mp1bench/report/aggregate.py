@@ -3,6 +3,7 @@ per task over seeds, then per table column over tasks, following protocols.py; n
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -111,6 +112,9 @@ def score_matrix(df: pd.DataFrame, score: str = "top5") -> np.ndarray:
     return piv.to_numpy(dtype=float)
 
 
+MIN_TASKS_TO_RESAMPLE = 5  # fewer tasks of one seed each: no task-bootstrap interval
+
+
 def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
     """Return per method its IQM of top-5 scores over tasks x seeds (percent) with a 95%
     bootstrap interval, over the tasks where it has at least one done run: stratified (seeds
@@ -124,9 +128,12 @@ def iqm_by_method(df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataF
         if seeds >= 2:
             point, lo, hi = stats.stratified_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
             interval = "seeds within tasks"
-        else:  # resampling one seed per task gives a point, not an interval: resample tasks
+        elif mat.shape[0] >= MIN_TASKS_TO_RESAMPLE:  # one seed per task: resample the tasks
             point, lo, hi = stats.task_bootstrap_ci(mat, stats.iqm, reps=reps, seed=seed)
             interval = "tasks"
+        else:  # one seed on a handful of tasks: an interval would only show which tasks ran
+            point, lo, hi = float(stats.iqm(mat[~np.isnan(mat)])), math.nan, math.nan
+            interval = f"none: {mat.shape[0]} tasks x 1 seed"
         out.append(
             {
                 "method": method,

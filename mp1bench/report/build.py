@@ -14,8 +14,11 @@ from typing import Any
 
 import pandas as pd
 
+from mp1bench.errors import UserError
 from mp1bench.grid import load_experiment
 from mp1bench.records import protocols
+from mp1bench.records.layout import no_records_note
+from mp1bench.records.layout import results_root as _root
 from mp1bench.report import aggregate as agg
 from mp1bench.report import beside_paper as bp
 from mp1bench.report import plots
@@ -23,7 +26,6 @@ from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 from mp1bench.report.figure_defs import FIGURES
 from mp1bench.report.table_defs import TABLES, dedup, label, main_tasks
-from mp1bench.store import results_root as _root
 
 log = logging.getLogger(__name__)
 LINKED = ("per_task",)  # tables too long for REPORT.md: written to their files and linked
@@ -84,6 +86,8 @@ def build_report(
     of REPORT.md. Raises UserError for an unknown experiment or a corrupt run file."""
     root = _root(results_root)
     exp = load_experiment(experiment)
+    if note := no_records_note(root):
+        raise UserError(note)
     out_dir = Path(out) if out is not None else root / "reports" / exp["name"]
     aside = out_dir.parent / f".{out_dir.name}.building"
     shutil.rmtree(aside, ignore_errors=True)
@@ -102,11 +106,35 @@ def build_report(
     return report
 
 
+def keep_same_pictures(new: Path, current: Path) -> int:
+    """Give each PNG of the new build whose pixels equal the current report's the current
+    file's bytes (a rebuild from the same records then leaves git's tree clean, even where the
+    PNG encoder's output wobbles); return how many were kept."""
+    import numpy as np
+    from PIL import Image
+
+    kept = 0
+    for png in new.rglob("*.png"):
+        before = current / png.relative_to(new)
+        if not before.is_file():
+            continue
+        try:
+            with Image.open(png) as a, Image.open(before) as b:
+                same = a.size == b.size and np.array_equal(np.asarray(a), np.asarray(b))
+        except OSError:
+            continue
+        if same:
+            shutil.copyfile(before, png)
+            kept += 1
+    return kept
+
+
 def _move_into_place(aside: Path, out_dir: Path) -> None:
     """Replace `out_dir` by the report built in `aside` (two renames: a report killed while it
     is built leaves the previous one whole, never a mix of two builds)."""
     old = out_dir.parent / f".{out_dir.name}.old"
     shutil.rmtree(old, ignore_errors=True)
+    keep_same_pictures(aside, out_dir)
     if out_dir.exists():
         out_dir.rename(old)
     aside.rename(out_dir)

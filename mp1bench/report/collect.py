@@ -11,10 +11,10 @@ import pandas as pd
 from mp1bench import registry
 from mp1bench.config import RunSpec
 from mp1bench.errors import UserError
+from mp1bench.files import read_json
 from mp1bench.grid import Job, MissingCell, expand
 from mp1bench.paper_data import ABSENT_SUITES
 from mp1bench.records import RunRecords, protocols
-from mp1bench.store import read_json
 
 COLUMNS = [
     "group",

@@ -54,6 +54,13 @@ def paper_text(table: str, method: str | None, column: str) -> str | None:
     return hit.iloc[0]["printed"] or None if len(hit) else None
 
 
+def paper_note(table: str, method: str | None, column: str) -> str:
+    """Return the transcription note of the paper's cell ("" when it has none)."""
+    df = load_paper()
+    hit = df[(df.table == table) & (df.method == method) & (df.column == column)]
+    return str(hit.iloc[0]["note"]) if len(hit) else ""
+
+
 def flow_ratio_label(paper_ratio: float) -> str | None:
     """Return the paper's row label for its flow ratio `paper_ratio`, or None."""
     for ratio, label in FLOW_RATIO_ROWS.items():

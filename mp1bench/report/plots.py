@@ -13,6 +13,7 @@ import matplotlib.ticker  # noqa: E402
 import pandas as pd  # noqa: E402
 
 FIGSIZE = (8.0, 5.0)
+NO_METADATA = {"Software": None}  # a PNG says nothing of the machine that drew it
 DPI = 100  # every figure is FIGSIZE * DPI = 800 x 500 pixels
 
 
@@ -20,7 +21,7 @@ def _save(fig: plt.Figure, path: Path, subtitle: str) -> Path:
     fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
     plt.close(fig)
     return path
 
@@ -129,8 +130,13 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     ax.set_yticks(y, [str(m) for m in iqm["method"]])
     ax.set_ylim(-0.6, len(y) - 0.4)
     kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
-    how = "tasks resampled (one seed per task)" if kinds == {"tasks"} else "stratified over seeds"
-    ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); 95% bootstrap CI, {how}")
+    if all(str(k).startswith("none") for k in kinds):
+        how = "no interval: too few tasks of one seed each to resample"
+    elif kinds == {"tasks"}:
+        how = "95% bootstrap CI, tasks resampled (one seed per task)"
+    else:
+        how = "95% bootstrap CI, stratified over seeds"
+    ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); {how}")
     ax.set_title("Interquartile mean per method")
     ax.legend(fontsize=8, loc="lower right")
     return _save(fig, path, subtitle)
@@ -216,6 +222,6 @@ def scaling_curves(
     fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, metadata={"Software": None})
+    fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
     plt.close(fig)
     return path

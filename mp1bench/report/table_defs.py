@@ -126,7 +126,9 @@ def iqm_table(df: pd.DataFrame, _tasks: pd.DataFrame) -> pd.DataFrame:
                 "Method": label(r["method"]),
                 "Tasks": r["tasks"],
                 "Runs": r["runs"],
-                "IQM % [95% CI]": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]",
+                "IQM % [95% CI]": f"{r['iqm']:.1f} [{r['lo']:.1f}, {r['hi']:.1f}]"
+                if r["lo"] == r["lo"]  # NaN: too few tasks of one seed to resample
+                else f"{r['iqm']:.1f} [no interval]",
                 "CI resamples": r["interval"],
                 poi_col: p_txt,
             }
@@ -179,8 +181,10 @@ DISPERSIVE_ROWS = {"on": "MP1", "off": "-Loss_dis"}  # our variant -> the paper'
 
 
 def _dispersive_text(_tasks: pd.DataFrame, variant: str, col: str) -> str:
-    p = paper.paper_text("dispersive", DISPERSIVE_ROWS.get(variant, ""), col)
-    return f" (paper {p})" if p else ""
+    method = DISPERSIVE_ROWS.get(variant, "")
+    p = paper.paper_text("dispersive", method, col)
+    mark = " †" if "swapped" in paper.paper_note("dispersive", method, col) else ""
+    return f" (paper {p}{mark})" if p else ""
 
 
 def _share(tasks: pd.DataFrame, variant: str) -> float:
@@ -227,7 +231,9 @@ TABLES = (
     TableDef(
         "dispersive",
         "Ablation: dispersive loss (success %)",
-        "'off' = -Loss_dis (dispersive=false)",
+        "'off' = -Loss_dis (dispersive=false). † as printed: the paper's Table 1 gives MP1 "
+        "adroit-door 69±2 and adroit-pen 58±5, its ablation table 58±5 and 69±2, so door and "
+        "pen look swapped there",
         Ablation(
             "dispersive",
             ("on", "off"),

@@ -21,8 +21,9 @@ from typing import Any
 
 from mp1bench.config import TrainConfig, apply_overrides
 from mp1bench.errors import UserError
+from mp1bench.files import read_json
 from mp1bench.profiles import load_profile
-from mp1bench.store import RECORDS, read_json, results_root
+from mp1bench.records.layout import RECORDS, results_root
 from mp1bench.train import eval_epochs
 
 

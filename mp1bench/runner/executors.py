@@ -19,9 +19,10 @@ from typing import Any
 import submitit
 from tqdm.auto import tqdm
 
+from mp1bench.files import write_json
+from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import RunBusy, run_lock
 from mp1bench.runner import Job, gpus, runtime_variants
-from mp1bench.store import RunDir, write_json
 from mp1bench.train import Preempted, Trainer
 from mp1bench.train.steps import training_device
 

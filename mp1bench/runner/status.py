@@ -6,10 +6,10 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.errors import UserError
+from mp1bench.files import read_json
 from mp1bench.records import RunRecords
 from mp1bench.records.lock import is_locked
 from mp1bench.runner import Job
-from mp1bench.store import read_json
 
 
 def job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
@@ -89,7 +89,7 @@ def split_in_run(
     `built_in`: the jobs of the built-in experiment `todo` comes from (each of its variants is
     one of its runs' `runtime_variants`), which spares expanding every experiment again."""
     from mp1bench.grid import in_run_variants
-    from mp1bench.store import RunDir
+    from mp1bench.records.layout import RunDir
 
     if built_in is not None:
         cells: dict[str, dict[str, tuple[str, ...]]] = {}

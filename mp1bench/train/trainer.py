@@ -25,16 +25,17 @@ from mp1bench.data.demos import DemosStopped, generate_demos
 from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
 from mp1bench.errors import UserError
-from mp1bench.evaluate.runs import RunEvaluator, close, evaluate_variants
+from mp1bench.evaluate.evaluator import RunEvaluator, close_envs, evaluate_variants
+from mp1bench.files import append_jsonl, read_json, write_json
 from mp1bench.host import stop_signals, where
+from mp1bench.interface import Shapes
 from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
-from mp1bench.policy import Shapes
 from mp1bench.pretrained import weights_record
 from mp1bench.profiles import configs_of, split_overrides
 from mp1bench.records import Evaluation, RunRecords, clean_temporaries
+from mp1bench.records.layout import RunDir
 from mp1bench.rng import isolated_rng, set_rng_states
-from mp1bench.store import RunDir, append_jsonl, read_json, write_json
 from mp1bench.train.steps import (
     Loop,
     choose_device,
@@ -201,14 +202,17 @@ class Trainer:
             unit="ep",
             disable=not self.progress,
         )
+        saved = time.perf_counter()  # when the last checkpoint was written (for ckpt_every_min)
         try:
             with stop_signals() as stop:
                 for epoch in bar:
                     loss = self._epoch(loop, epoch, bar)
                     evaluated = self._evaluate_if_due(loop, epoch, loss, bar)
                     last = epoch == cfg.epochs
-                    if evaluated or last or stop or epoch % max(1, cfg.ckpt_every) == 0:
+                    late = 0 < cfg.ckpt_every_min * 60 <= time.perf_counter() - saved
+                    if evaluated or last or stop or late or epoch % max(1, cfg.ckpt_every) == 0:
                         self.run.save_checkpoint({**loop.checkpoint(epoch), "run_id": spec.run_id})
+                        saved = time.perf_counter()
                     if stop and not last:
                         break  # leave stop_signals first: it hands the signal on
             if stop and epoch != cfg.epochs:
@@ -216,7 +220,7 @@ class Trainer:
         finally:
             bar.close()
             loop.logger.close()
-            close(loop.envs)
+            close_envs(loop.envs)
         return self._finish(loop.ema.model, loop.step, loop.wall())
 
     def _start_loop(self, stop: Mapping[str, Any] | None = None) -> Loop:
@@ -327,7 +331,7 @@ class Trainer:
         """Evaluate the inference-only variants, write final.pt and summary.json, drop the
         checkpoint; return the summary."""
         started = time.perf_counter()
-        variants = evaluate_variants(self.run, model, self.pcfg, self.evaluator, self.variants)
+        variants = evaluate_variants(self.records, model, self.pcfg, self.evaluator, self.variants)
         summary = dataclasses.replace(
             run_summary(self, model, step, wall),
             variants=tuple(variants),

@@ -10,9 +10,9 @@ from mp1bench.cli import main
 from mp1bench.data.demos import demo_path
 from mp1bench.data.store import write_store
 from mp1bench.profiles import resolve
+from mp1bench.records.layout import RunDir
 from mp1bench.runner import Job
 from mp1bench.runner.status import job_state
-from mp1bench.store import RunDir
 
 pytestmark = pytest.mark.slow
 

@@ -4,8 +4,6 @@ worked examples (examples/plugin_policy, examples/plugin_suite) and the test fix
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +13,8 @@ import torch
 from mp1bench import registry
 from mp1bench.cli import main
 from mp1bench.data.demos import demo_seed, record_episode
+from mp1bench.interface import Shapes
 from mp1bench.nn.normalizer import MinMaxNormalizer
-from mp1bench.policy import Shapes
 from mp1bench.profiles import resolve
 
 pytestmark = pytest.mark.slow
@@ -34,22 +32,9 @@ SUITES = [*BUILTIN_SUITES, "mw_topview", "fake"]
 TASK = "button-press-topdown"  # outside Table 1: no inference-only variants, a short run
 
 
-def _pip(*args: str) -> None:
-    cmd = [sys.executable, "-m", "pip", "-q", "--disable-pip-version-check", *args]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
-
-
 @pytest.fixture(scope="module", autouse=True)
-def plugins():
-    for path in PLUGINS.values():
-        _pip("install", "--no-deps", "--no-build-isolation", "-e", str(path))
-        sys.path.insert(0, str(path))  # this process started before the installs' .pth files
-    registry.refresh()
-    yield
-    for path in PLUGINS.values():
-        sys.path.remove(str(path))
-    _pip("uninstall", "-y", *PLUGINS)
-    registry.refresh()
+def plugins(plugins_on_path):
+    plugins_on_path("example_policy", "example_suite", "fake")
 
 
 def test_every_registered_plugin_is_under_contract():

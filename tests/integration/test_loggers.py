@@ -6,9 +6,10 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from mp1bench.cli import main
 from mp1bench.errors import UserError
+from mp1bench.files import read_jsonl
 from mp1bench.loggers import make_logger
 from mp1bench.profiles import resolve
-from mp1bench.store import RunDir, read_jsonl
+from mp1bench.records.layout import RunDir
 
 
 @pytest.mark.slow

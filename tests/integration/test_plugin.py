@@ -13,19 +13,10 @@ PLUGIN = ROOT / "examples" / "plugin_policy"
 CLI = [sys.executable, "-m", "mp1bench"]
 
 
-def pip(*args: str) -> subprocess.CompletedProcess:
-    """Run pip of this interpreter; return the finished process."""
-    cmd = [sys.executable, "-m", "pip", "--disable-pip-version-check", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-
-
 @pytest.fixture(scope="module")
-def installed_plugin():
-    """Install the example plugin (editable, offline) for the tests; uninstall it after."""
-    done = pip("install", "--no-deps", "--no-build-isolation", "-e", str(PLUGIN))
-    assert done.returncode == 0, done.stderr
-    yield
-    pip("uninstall", "-y", "mp1bench-example-policy")
+def installed_plugin(plugins_on_path):
+    """The example plugin, seen as installed (dist-info on PYTHONPATH); nothing is installed."""
+    plugins_on_path("example_policy")
 
 
 def test_plugin_listed_and_configurable(installed_plugin):

@@ -12,9 +12,10 @@ import time
 import pytest
 import torch
 
+from mp1bench.files import read_jsonl
 from mp1bench.profiles import resolve
+from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import run_lock
-from mp1bench.store import RunDir, read_jsonl
 
 pytestmark = pytest.mark.slow
 

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from mp1bench.store import RunDir, read_json, read_jsonl
+from mp1bench.files import read_json, read_jsonl
+from mp1bench.records.layout import RunDir
 
 
 def _cluster_up() -> str | None:
@@ -65,15 +66,8 @@ sleep_s = {sleep_s}
 
 
 @pytest.fixture(scope="module")
-def fake_plugin():
-    pip = [sys.executable, "-m", "pip", "-q"]
-    subprocess.run(
-        [*pip, "install", "--no-deps", "--no-build-isolation", "-e", str(PLUGIN)], check=True
-    )
-    sys.path.insert(0, str(PLUGIN))  # this process expands experiments too (run_ids)
-    yield
-    sys.path.remove(str(PLUGIN))
-    subprocess.run([*pip, "uninstall", "-y", "mp1bench-fake"], check=True)
+def fake_plugin(plugins_on_path):
+    plugins_on_path("fake")
 
 
 @pytest.fixture

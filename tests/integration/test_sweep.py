@@ -4,8 +4,8 @@ a second sweep redoes only what is not finished."""
 import pytest
 
 from mp1bench.cli import main
+from mp1bench.records.layout import RunDir
 from mp1bench.runner import expand
-from mp1bench.store import RunDir
 from mp1bench.train import Trainer
 
 pytestmark = pytest.mark.slow

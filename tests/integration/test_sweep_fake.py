@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from mp1bench.store import RunDir, read_jsonl
+from mp1bench.files import read_jsonl
+from mp1bench.records.layout import RunDir
 
 pytestmark = pytest.mark.slow
 PLUGIN = Path(__file__).parents[1] / "fixtures" / "fakeplugin"
@@ -45,13 +46,8 @@ sleep_s = 0.02
 
 
 @pytest.fixture(scope="module")
-def fake_plugin():
-    pip = [sys.executable, "-m", "pip", "-q"]
-    subprocess.run(
-        [*pip, "install", "--no-deps", "--no-build-isolation", "-e", str(PLUGIN)], check=True
-    )
-    yield
-    subprocess.run([*pip, "uninstall", "-y", "mp1bench-fake"], check=True)
+def fake_plugin(plugins_on_path):
+    plugins_on_path("fake")
 
 
 def cli(*args, env=None, **kw):

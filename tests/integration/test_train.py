@@ -15,8 +15,9 @@ from mp1bench import registry
 from mp1bench.cli import main
 from mp1bench.data.demos import eval_seed
 from mp1bench.evaluate import expert_actor, rollout
+from mp1bench.files import read_jsonl
 from mp1bench.profiles import resolve
-from mp1bench.store import RunDir, read_jsonl
+from mp1bench.records.layout import RunDir
 
 pytestmark = pytest.mark.slow
 

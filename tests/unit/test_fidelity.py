@@ -15,12 +15,12 @@ from mp1bench.config import TRAIN_VERSION, TrainConfig
 from mp1bench.data.sampler import WindowDataset, build_dataset, split_episodes
 from mp1bench.data.store import EpisodeStore
 from mp1bench.evaluate import rollout
+from mp1bench.interface import Shapes
 from mp1bench.nn.dispersive import dispersive_loss
 from mp1bench.nn.ema import EMA, ema_decay
 from mp1bench.nn.normalizer import MinMaxNormalizer
 from mp1bench.nn.unet import SinusoidalEmbedding
 from mp1bench.policies.mp1 import MeanFlow, MP1Config, MP1Policy, sample_times
-from mp1bench.policy import Shapes
 from mp1bench.train import eval_epochs
 
 SHAPES = Shapes(num_points=32, agent_pos_dim=9, action_dim=4)

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
+from mp1bench.interface import Shapes
 from mp1bench.latency import (
     COLUMNS,
     build_policy,
@@ -14,7 +15,6 @@ from mp1bench.latency import (
     measure_latency,
     random_batch,
 )
-from mp1bench.policy import Shapes
 from mp1bench.report.tables import latency_markdown
 from mp1bench.runner.cost import estimate_sweep_cost, format_sweep_cost
 

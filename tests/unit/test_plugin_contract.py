@@ -10,9 +10,9 @@ import torch
 from mp1bench import registry
 from mp1bench.cli import main
 from mp1bench.errors import UserError
-from mp1bench.policy import Shapes
+from mp1bench.files import read_json
+from mp1bench.interface import Shapes
 from mp1bench.profiles import resolve
-from mp1bench.store import read_json
 
 POL, SUITES = registry.POLICY_GROUP, registry.TASK_GROUP
 SHAPES = Shapes(num_points=16, agent_pos_dim=2, action_dim=2)

@@ -13,7 +13,7 @@ from mp1bench.cli import main
 from mp1bench.errors import UserError
 from mp1bench.pretrained import evaluate_weights
 from mp1bench.profiles import resolve
-from mp1bench.store import RunDir
+from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
 PROFILE = """

@@ -189,7 +189,7 @@ def test_build_report_writes_every_table_and_figure(store):
     assert "main,default,DP3,button-press,easy,1/2," in per_task  # the missing seed is counted
     assert "not run" in per_task
     disp = (out / "tables" / "dispersive.md").read_text()
-    assert "— missing (paper 69±2)" in disp  # adroit-pen, not run
+    assert "— missing (paper 69±2 †)" in disp  # adroit-pen, not run; door and pen swapped there
     flow = (out / "tables" / "flow_ratio.md").read_text()
     assert "ratio=share: 72.6±3.0; ratio=1-share: 2.4±1.0" in flow and "r ≠ t" in flow
     videos = text.split("## Rollout videos (final evaluation)")[1]

@@ -8,9 +8,9 @@ import pytest
 
 from mp1bench.cli import main
 from mp1bench.profiles import resolve
+from mp1bench.records.layout import RunDir
 from mp1bench.report import build_report
 from mp1bench.report.scaling import budget_table, curves, eval_points, reach_table
-from mp1bench.store import RunDir
 from mp1bench.train import Trainer
 from mp1bench.train.trainer import Preempted
 

@@ -100,10 +100,11 @@ def test_dry_run_of_a_paper_sweep_on_slurm(tmp_path, capsys):
 
 
 def test_the_sbatch_file_of_a_paper_sweep_asks_for_a_gpu(tmp_path, monkeypatch, capsys):
-    bin_dir = tmp_path / "bin"  # a fake Slurm: srun is there, sbatch keeps what it was given
+    bin_dir = tmp_path / "bin"  # a fake Slurm: a GPU partition; sbatch keeps its file
     bin_dir.mkdir()
     for name, body in [
         ("srun", "exit 0"),
+        ("sinfo", "echo 'gpu*|16|128000|gpu:h100:8|infinite'"),  # not the machine's own Slurm
         ("sbatch", 'cp "$1" "$(dirname "$0")/submitted.sh"\necho "Submitted batch job 42"'),
     ]:
         (bin_dir / name).write_text(f"#!/bin/sh\n{body}\n")

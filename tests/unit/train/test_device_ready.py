@@ -9,11 +9,11 @@ from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_flatten
 
 from mp1bench.config import TrainConfig
+from mp1bench.interface import Shapes
 from mp1bench.latency import build_policy, random_batch
 from mp1bench.loggers import NullLogger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.precision import tf32_in_effect
-from mp1bench.policy import Shapes
 from mp1bench.profiles import resolve
 from mp1bench.train import steps
 

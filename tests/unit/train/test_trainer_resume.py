@@ -9,9 +9,10 @@ import pytest
 import torch
 
 from mp1bench.errors import UserError
-from mp1bench.evaluate.runs import RunEvaluator
+from mp1bench.evaluate.evaluator import RunEvaluator
+from mp1bench.files import read_json, read_jsonl
 from mp1bench.profiles import resolve
-from mp1bench.store import RunDir, read_json, read_jsonl
+from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
 PROFILE = """
@@ -113,3 +114,22 @@ def test_a_checkpoint_of_another_run_is_refused(spec, tmp_path):
     with pytest.raises(UserError, match="0123456789ab's checkpoint"):
         Trainer(spec, root, data, progress=False)()
     assert torch.load(run.ckpt, weights_only=True)["run_id"] == "0123456789ab"  # kept
+
+
+def test_checkpoints_also_follow_the_wall_clock(spec, tmp_path, monkeypatch):
+    saved = []
+    save = RunDir.save_checkpoint
+
+    def counting(self, state):
+        saved.append(state["epoch"])
+        save(self, state)
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", counting)
+    data = tmp_path / "data"
+    Trainer(spec, tmp_path / "by-epoch", data, progress=False)()
+    assert saved == [0, 2, 3, 4]  # evaluated (0, 2, 4), every ckpt_every=3 epochs, the last
+    saved.clear()
+    clock = iter(range(0, 10**6, 3600))  # every read of the clock is an hour later
+    monkeypatch.setattr("mp1bench.train.trainer.time.perf_counter", lambda: next(clock))
+    Trainer(spec, tmp_path / "by-time", data, runtime=["ckpt_every_min=30"], progress=False)()
+    assert saved == [0, 1, 2, 3, 4]  # each epoch is more than 30 minutes after the last save

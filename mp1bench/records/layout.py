@@ -1,12 +1,10 @@
-"""The results store. A run's records (spec.json, evals.jsonl, evals/<variant>.jsonl,
+"""Where a run's files live. Its records (spec.json, evals.jsonl, evals/<variant>.jsonl,
 summary.json, error.json, where.jsonl, train_log.jsonl) live in <root>/records/<run_id>/, a
 folder meant to be committed; its weights (ckpt.pt, final.pt), lock and logger files in
-<root>/runs/<run_id>/, which is not. Every write is atomic, so a crash leaves either the old
-file or the new one."""
+<root>/runs/<run_id>/, which is not. Every write goes through `mp1bench.files` (atomic)."""
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from dataclasses import dataclass
@@ -16,82 +14,25 @@ from typing import Any
 import torch
 
 from mp1bench.errors import UserError
+from mp1bench.files import read_jsonl
+from mp1bench.project import default_root
 
 
 def results_root(root: str | Path | None = None) -> Path:
-    """Return the results root: `root`, else $MP1BENCH_RESULTS, else ./results."""
-    return Path(root if root is not None else os.environ.get("MP1BENCH_RESULTS", "results"))
+    """Return the results root: `root`, else $MP1BENCH_RESULTS, else the project's results/."""
+    return default_root("results", "MP1BENCH_RESULTS", root)
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would outlive the rename
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_json(path: Path, obj: Any) -> None:
-    """Write `obj` as indented JSON, atomically."""
-    write_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
-
-
-def read_json(path: Path) -> Any:
-    """Return the JSON in `path`; raise UserError naming the file if it is corrupt."""
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{path} is not valid JSON ({exc.msg} at line {exc.lineno})") from exc
-
-
-def append_jsonl(path: Path, record: dict[str, Any]) -> None:
-    """Append one JSON line and fsync it; a torn last line is dropped by `read_jsonl`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    line = json.dumps(record, sort_keys=True, allow_nan=True)
-    with open(path, "ab") as f:
-        if f.tell() > 0:  # repair a torn last line left by a crash mid-write
-            with open(path, "rb") as r:
-                r.seek(-1, os.SEEK_END)
-                if r.read(1) != b"\n":
-                    f.write(b"\n")
-        f.write(line.encode() + b"\n")
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def write_jsonl(path: Path, records: list[dict[str, Any]]) -> None:
-    """Replace a JSON-lines file with `records`, atomically."""
-    text = "".join(json.dumps(r, sort_keys=True, allow_nan=True) + "\n" for r in records)
-    write_atomic(path, text.encode())
-
-
-def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """Return the records of a JSON-lines file, skipping a torn (unparseable) line."""
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        if not line.strip():
-            continue
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
+def no_records_note(root: str | Path | None = None) -> str | None:
+    """Return a one-line note when the results root holds no records folder at all (a command
+    run outside the project, or a mistyped --results), else None."""
+    base = results_root(root)
+    if (base / RECORDS).is_dir():
+        return None
+    return (
+        f"no run records under {base.resolve()}/{RECORDS}: nothing has run here yet, or the "
+        "results are elsewhere (--results or MP1BENCH_RESULTS)"
+    )
 
 
 RECORDS = "records"  # <root>/records/<run_id>/: what a report needs; committed

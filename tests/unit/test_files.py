@@ -1,8 +1,7 @@
-"""Tests of the results store: JSON lines that survive a crash mid-write, and run folders."""
+"""The one atomic write and the JSON-lines helpers: a torn last line survives a crash mid-write,
+and a replaced file leaves no temporary behind."""
 
-import json
-
-from mp1bench.store import RunDir, append_jsonl, read_jsonl, write_jsonl
+from mp1bench.files import append_jsonl, read_jsonl, write_jsonl
 
 
 def test_a_torn_last_line_is_skipped_and_repaired_by_the_next_append(tmp_path):
@@ -28,24 +27,11 @@ def test_write_jsonl_replaces_the_file_and_keeps_nan(tmp_path):
     assert read_jsonl(tmp_path / "absent.jsonl") == []
 
 
-def test_run_dir_keeps_records_apart_from_weights(tmp_path):
-    run = RunDir.of("abc123", tmp_path)
-    assert run.path == tmp_path / "records" / "abc123"
-    assert run.weights == tmp_path / "runs" / "abc123"
-    assert run.final.parent == run.weights and run.ckpt.parent == run.weights
-    for p in (run.summary, run.evals, run.train_log, run.error, run.spec):
-        assert p.parent == run.path
-    assert not run.done
-    run.path.mkdir(parents=True)
-    run.summary.write_text(json.dumps({"run_id": "abc123"}))
-    assert run.done
-
-
 def test_atomic_writes_get_the_usual_file_mode(tmp_path):
     import os
     import stat
 
-    from mp1bench.store import write_atomic
+    from mp1bench.files import write_atomic
 
     write_atomic(tmp_path / "a.json", b"{}")
     mask = os.umask(0)

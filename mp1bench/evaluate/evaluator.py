@@ -16,9 +16,11 @@ from mp1bench.config import RunSpec, TrainConfig, to_dict
 from mp1bench.data.demos import eval_seed
 from mp1bench.errors import UserError
 from mp1bench.evaluate.rollout import rollout
+from mp1bench.evaluate.workers import EnvRecipe, make_remote_envs
 from mp1bench.nn.precision import precision_flags
 from mp1bench.profiles import configs_of
-from mp1bench.store import RunDir, append_jsonl, read_jsonl
+from mp1bench.records.run import RunRecords
+from mp1bench.records.schema import Evaluation
 
 
 @dataclasses.dataclass
@@ -62,12 +64,19 @@ class RunEvaluator:
         the first seeded with `seed` (default: the first episode's), the others after it."""
         seed = self.seeds()[0] if seed is None else seed
         n = max(1, min(self.cfg.eval_batch, self.cfg.eval_episodes))
+        if self.cfg.eval_workers > 1 and n > 1:  # stepped in worker processes
+            length = self.cfg.episode_length
+            recipes = [
+                EnvRecipe(self.spec.task, seed + 2 * i, self.cfg.num_points, length)
+                for i in range(n)
+            ]
+            return make_remote_envs(recipes, self.cfg.eval_workers)
         envs: list[Any] = []
         try:
             for i in range(n):
                 envs.append(self.make_env(seed + 2 * i))
         except BaseException:
-            close(envs)
+            close_envs(envs)
             raise
         return envs
 
@@ -86,7 +95,7 @@ class RunEvaluator:
             try:
                 return self.evaluate(model, owned, seeds, tag)
             finally:
-                close(owned)
+                close_envs(owned)
         model.eval()
         path = self.cfg.inference_path
         if path != "plain":
@@ -130,13 +139,21 @@ class RunEvaluator:
         return out
 
 
-def close(envs: list[Any]) -> None:
+def close_envs(envs: list[Any]) -> None:
     """Close every env of `envs`."""
     for env in envs:
         env.close()
 
 
-NOT_IN_NUMBERS = ("num_threads", "device", "inference_path", "logger", "eval_video")
+NOT_IN_NUMBERS = (
+    "num_threads",
+    "device",
+    "inference_path",
+    "logger",
+    "eval_video",
+    "eval_workers",
+    "ckpt_every_min",
+)
 """TrainConfig fields that change where, how fast or with what side output a run goes, never
 its recorded numbers: variant reuse ignores them (a Slurm run carries num_threads and device
 that a variant's settings, rebuilt from the spec, lack)."""
@@ -150,29 +167,28 @@ def numbers_settings(pcfg: Any, cfg: TrainConfig) -> tuple[dict[str, Any], dict[
 
 
 def evaluate_variants(
-    run: RunDir, model: Any, pcfg: Any, evaluator: RunEvaluator, variants: dict[str, tuple]
+    records: RunRecords, model: Any, pcfg: Any, evaluator: RunEvaluator, variants: dict[str, tuple]
 ) -> list[str]:
     """Evaluate the weights of `model` (built with `pcfg`) under every inference-only variant
-    {name: runtime overrides} of `evaluator`'s spec, writing evals/<variant>.jsonl for each
-    one not yet recorded; return the variant names. A variant whose settings are the run's
-    own takes the final evaluation's record (the same weights, settings and per-episode seeds
-    give the same record)."""
+    {name: runtime overrides} of `evaluator`'s spec, recording each one not yet recorded
+    (evals/<variant>.jsonl, through the run's records); return the variant names. A variant
+    whose settings are the run's own takes the final evaluation's record (the same weights,
+    settings and per-episode seeds give the same record)."""
     spec, epochs = evaluator.spec, evaluator.cfg.epochs
-    final = [r for r in run.read_evals() if r["epoch"] == epochs]
+    final = [ev for ev in records.evaluations() if ev.epoch == epochs]
     own = numbers_settings(pcfg, evaluator.cfg)
     for name, runtime in variants.items():
-        path = run.extra_evals / f"{name}.jsonl"
-        if read_jsonl(path):
+        if records.variant(name) is not None:
             continue
         v_pcfg, v_cfg = configs_of(spec, list(runtime))
         # the run's own place and pace (device, threads, inference path, logger, videos)
         keep = {k: getattr(evaluator.cfg, k) for k in NOT_IN_NUMBERS}
         v_cfg = dataclasses.replace(v_cfg, **keep)
         if final and numbers_settings(v_pcfg, v_cfg) == own:
-            rec = {**final[0], "reused": "final evaluation"}
+            rec = {**final[0].record(), "reused": "final evaluation"}
         else:
             rec = evaluate_as(model, v_pcfg, evaluator.under(v_cfg))
-        append_jsonl(path, {**rec, "name": name, "epoch": epochs})
+        records.append_variant(name, Evaluation.of(rec, name=name, epoch=epochs))
     return list(variants)
 
 

@@ -33,10 +33,10 @@ def _cmd_import_minari(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from mp1bench.profiles import configs_of, resolve, split_inference_only
+    from mp1bench.records.layout import RunDir
     from mp1bench.records.lock import RunBusy, run_lock
     from mp1bench.registry import get_policy_class
     from mp1bench.runner import runtime_variants
-    from mp1bench.store import RunDir
     from mp1bench.train import NonFiniteLoss, Preempted, train
     from mp1bench.train.steps import training_device
 

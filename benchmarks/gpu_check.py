@@ -29,10 +29,10 @@ METHODS = ["mp1", "dp3", "simple_dp3", "flowpolicy"]
 TESTS = [
     "tests/unit/test_latency.py",
     "tests/unit/test_rng.py",
-    "tests/unit/nn/test_ema_fused.py",
+    "tests/unit/nn/test_ema.py",
     "tests/unit/train/test_device_ready.py",
     "tests/unit/envs/test_egl_device.py",
-    "tests/unit/evaluate/test_variant_reuse.py",
+    "tests/unit/evaluate/test_evaluator.py",
     "tests/unit/runner/test_gpu_path.py",
 ]
 XML = """<mujoco><worldbody><camera name="cam" pos="0 0 2" xyaxes="1 0 0 0 1 0"/>

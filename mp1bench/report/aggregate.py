@@ -83,14 +83,16 @@ def reduce_columns(
     spread: str = "std",
     counts: dict[str, int] | None = None,
 ) -> dict[str, dict[str, float]]:
-    """Return per column {mean, std, done, total}: the paper's mean over the column's tasks and
-    mean of their stds (`protocols.aggregate_tasks`), over tasks with at least one done seed."""
+    """Return per column {mean, std, done, total, seeds}: the paper's mean over the column's
+    tasks and mean of their stds (`protocols.aggregate_tasks`), over tasks with at least one
+    done seed; `seeds` is the most done seeds of a task (1: the std means nothing)."""
     out = {}
     for key, rows in columns.items():
         ok = rows[rows["n_done"] > 0]
         m, s = protocols.aggregate_tasks(ok[value], ok[spread])
         total = (counts or {}).get(key, len(rows))
-        out[key] = {"mean": m, "std": s, "done": len(ok), "total": total}
+        seeds = int(ok["n_done"].max()) if len(ok) else 0
+        out[key] = {"mean": m, "std": s, "done": len(ok), "total": total, "seeds": seeds}
     return out
 
 

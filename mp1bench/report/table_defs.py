@@ -74,11 +74,17 @@ def table1(main: pd.DataFrame, value: str, spread: str, table: str) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
+def _over_seeds(std: float, seeds: int) -> float | None:
+    """Return a std over seeds, or None over one seed (the mean alone is printed)."""
+    return std if seeds > 1 else None
+
+
 def per_task_table(_df: pd.DataFrame, tasks: pd.DataFrame) -> pd.DataFrame:
     """Return one row per task cell with the seed mean±std and the Wilson interval."""
     rows = []
     for _, t in tasks.iterrows():
         done = t["n_done"] > 0
+
         final_n = t["final_n"]
         step = t.get("success_step")
         rows.append(
@@ -89,13 +95,17 @@ def per_task_table(_df: pd.DataFrame, tasks: pd.DataFrame) -> pd.DataFrame:
                 "Task": t["task"],
                 "Difficulty": t["difficulty"],
                 "Seeds": f"{t['n_done']}/{t['n_seeds']}",
-                "Top-5 success %": tb.fmt_pm(t["mean"], t["std"]) if done else tb.MISSING,
+                "Top-5 success %": tb.fmt_pm(t["mean"], _over_seeds(t["std"], t["n_done"]))
+                if done
+                else tb.MISSING,
                 "Final eval episodes": f"{t['final_k']}/{final_n}" if final_n else "—",
                 "Wilson 95% %": (
                     f"[{t['wilson_lo']:.1f}, {t['wilson_hi']:.1f}]" if final_n else "—"
                 ),
                 "Success step (final, median)": f"{step:.0f}" if pd.notna(step) else "—",
-                "Infer ms": tb.fmt_pm(t["infer_ms"], t["infer_std"], 2) if done else "—",
+                "Infer ms": tb.fmt_pm(t["infer_ms"], _over_seeds(t["infer_std"], t["n_done"]), 2)
+                if done
+                else "—",
                 "Note": t["detail"],
             }
         )

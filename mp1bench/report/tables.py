@@ -25,12 +25,14 @@ def fmt_pm(mean: float | None, std: float | None, digits: int = 1) -> str:
 
 
 def cell(ours: dict | None, paper: str | None, digits: int = 1, paper_label: str = "paper") -> str:
-    """Return one table cell: our mean±std (with "[k/n tasks]" when partial, "— missing" when
-    absent) followed by "(paper <printed value>)" when the paper has the cell."""
+    """Return one table cell: our mean±std (the mean alone over one seed; with "[k/n tasks]"
+    when partial, "— missing" when absent) followed by "(paper <printed value>)" when the paper
+    has the cell."""
     if ours is None or not ours.get("done"):
         text = MISSING
     else:
-        text = fmt_pm(ours["mean"], ours["std"], digits)
+        one_seed = ours.get("seeds", 2) < 2  # a std over one seed is 0 by construction
+        text = fmt_pm(ours["mean"], None if one_seed else ours["std"], digits)
         if ours.get("total") and ours["done"] < ours["total"]:
             text += f" [{ours['done']}/{ours['total']} tasks]"
     return f"{text} ({paper_label} {paper})" if paper else text
@@ -45,6 +47,8 @@ def caption_of(title: str, prov: dict, extra: str = "") -> str:
         f"{_join(prov.get('seeds'))}; {prov.get('done', 0)}/{prov.get('total', 0)} runs done"
     )
     parts = [title, extra, src]
+    if len(prov.get("seeds") or []) == 1:
+        parts.append("One seed: means without ± (a std over seeds needs two or more)")
     if any(_reduced(p) for p in profiles):
         parts.append(REDUCED.capitalize())
     return ". ".join(p.rstrip(".") for p in parts if p) + "."

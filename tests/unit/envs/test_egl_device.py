@@ -11,8 +11,9 @@ GPU_VARS = ("SLURM_STEP_GPUS", "SLURM_JOB_GPUS", "CUDA_VISIBLE_DEVICES", "MUJOCO
 
 @pytest.fixture
 def env(monkeypatch):
-    for key in GPU_VARS:
-        monkeypatch.delenv(key, raising=False)
+    for key in GPU_VARS:  # set first, so that undo restores even what the code sets itself
+        monkeypatch.setenv(key, "")
+        monkeypatch.delenv(key)
     monkeypatch.setenv("MUJOCO_GL", "egl")
     return monkeypatch
 

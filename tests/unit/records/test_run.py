@@ -139,3 +139,18 @@ def test_a_refused_demo_store_leaves_no_run_files(setup, monkeypatch):
     with pytest.raises(UserError, match="points per cloud"):
         Trainer(hand, root, data, progress=False)()
     assert not RunRecords.of(hand.run_id, root).dir.path.exists()
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
+def test_a_smoke_runs_records_are_ignored_by_git_and_a_cpu_runs_are_not(tmp_path):
+    import subprocess
+
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    for profile in ("smoke", "cpu"):
+        spec = resolve("mp1", "door-open", 0, profile)[0]
+        records = RunRecords.of(spec.run_id, tmp_path / "results")
+        records.write_spec(spec)
+        ignored = subprocess.run(
+            ["git", "check-ignore", "-q", str(records.dir.spec)], cwd=tmp_path, check=False
+        )
+        assert (ignored.returncode == 0) == (profile == "smoke"), profile

@@ -85,7 +85,7 @@ def load_experiment(name: str) -> dict[str, Any]:
 EXPERIMENT_KEYS = (
     "name", "profile", "notes", "description", "reference", "baseline", "report", "grid",
 )  # fmt: skip
-REPORTS = ("standard", "scaling")  # the report an experiment is built into
+REPORTS = ("standard", "scaling", "ablations")  # the report an experiment is built into
 GRID_KEYS = ("name", "methods", "tasks", "seeds", "variants", "overrides", "profile")
 VARIANT_KEYS = ("name", "overrides", "runtime")
 

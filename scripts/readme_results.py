@@ -21,6 +21,7 @@ REPORTS = [  # (title, report folder, figure)
         "results/scaling_cpu",
         "figures/curves_steps.png",
     ),
+    ("The paper's ablations at the cpu profile", "results/ablations_cpu", "figures/paired.png"),
 ]
 
 

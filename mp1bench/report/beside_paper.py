@@ -263,8 +263,8 @@ def summary_lines(
         "methods on one task are noise; the suite-level IQM and probability of improvement are "
         "the numbers to read.",
         "- Next tiers: seeds 1 and 2 give seed intervals (stratified bootstrap) and the paper's "
-        "mean ± std over 3 seeds; then the paper's ablations (dispersive loss, flow ratio, "
-        "demos) at this profile.",
+        "mean ± std over 3 seeds. The paper's ablations (dispersive loss, flow ratio, demos, "
+        "CFG form, NFE) have their own report: `make ablations`.",
         "",
     ]
     if reference is None:

@@ -24,7 +24,7 @@ from mp1bench.report import beside_paper as bp
 from mp1bench.report import plots
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
-from mp1bench.report.figure_defs import FIGURES
+from mp1bench.report.figure_defs import FIGURE_GROUPS, FIGURES
 from mp1bench.report.table_defs import TABLES, dedup, label, main_tasks
 
 log = logging.getLogger(__name__)
@@ -96,6 +96,10 @@ def build_report(
             from mp1bench.report.scaling import build_scaling_report
 
             build_scaling_report(exp, experiment, root, aside, profile, seeds)
+        elif exp.get("report") == "ablations":
+            from mp1bench.report.ablations import build_ablations_report
+
+            build_ablations_report(exp, experiment, root, aside, profile, seeds)
         else:
             _build_standard(exp, experiment, root, aside, profile, seeds)
         _move_into_place(aside, out_dir)
@@ -229,7 +233,12 @@ def _figure_lines(
     df: pd.DataFrame, tasks: pd.DataFrame, points: pd.DataFrame, corr: dict, fdir: Path
 ) -> list[str]:
     """Draw every declared figure and ours against the paper; return their REPORT.md lines."""
-    figures = {name: draw(df, tasks, fdir) for name, draw in FIGURES.items()}
+    own = {  # an experiment's report holds its own figures: none of a group it lacks
+        name: draw
+        for name, draw in FIGURES.items()
+        if name not in FIGURE_GROUPS or df.group.isin(FIGURE_GROUPS[name]).any()
+    }
+    figures = {name: draw(df, tasks, fdir) for name, draw in own.items()}
     title = "Ours against the paper" + "".join(
         f"; {k.replace('_', ' ')} {v:.2f}" for k, v in corr.items() if k.endswith("rho")
     )

@@ -114,6 +114,12 @@ def iqm(df: pd.DataFrame, _tasks: pd.DataFrame, fdir: Path) -> Path | str:
     )
 
 
+# the groups a figure draws (a report whose experiment has none of them leaves it out)
+FIGURE_GROUPS: dict[str, tuple[str, ...]] = {
+    "success_vs_demos": ("demos",),
+    "success_vs_nfe": ("nfe", "ddim_steps"),
+}
+
 FIGURES: dict[str, Figure] = {
     "success_vs_time": success_vs_time,
     "learning_curves": learning_curves,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -100,13 +100,22 @@ def sweep_panels(
 
 
 def sweep_plot(
-    sweep: pd.DataFrame, xlabel: str, title: str, path: Path, subtitle: str, logx: bool = False
+    sweep: pd.DataFrame,
+    xlabel: str,
+    title: str,
+    path: Path,
+    subtitle: str,
+    logx: bool = False,
+    beside: Mapping[str, pd.DataFrame] | None = None,
 ) -> Path:
     """Draw mean success (%) against x per method with error bars (columns method, x, mean,
-    std)."""
+    std), and each `beside` curve (columns x, mean; e.g. the paper's) dashed."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
     for method, s in sweep.groupby("method", sort=False):
         ax.errorbar(s["x"], s["mean"], yerr=s["std"].fillna(0), marker="o", capsize=3, label=method)
+    for name, s in (beside or {}).items():
+        if len(s):
+            ax.plot(s["x"], s["mean"], linestyle="--", marker="x", alpha=0.7, label=name)
     if logx:
         ax.set_xscale("log")
     ax.set_xlabel(xlabel)
@@ -225,3 +234,27 @@ def scaling_curves(
     fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
     plt.close(fig)
     return path
+
+
+def paired_differences(
+    panels: Sequence[tuple[str, Sequence[str], Sequence[float], float, float, float]],
+    title: str,
+    path: Path,
+    subtitle: str,
+) -> Path:
+    """Draw, one panel per comparison (name, tasks, per-task differences, mean, low, high),
+    each task's difference as a dot and the mean with its interval as a bar (no interval when
+    low is NaN), a line at 0."""
+    fig, axes = plt.subplots(1, len(panels), figsize=FIGSIZE, squeeze=False)
+    for ax, (name, tasks, diffs, mean, lo, hi) in zip(axes[0], panels):
+        ys = list(range(len(tasks)))
+        ax.scatter(diffs, ys, color="tab:blue", zorder=3)
+        ax.set_yticks(ys, list(tasks), fontsize=7)
+        ax.axvline(0, color="grey", linewidth=0.8)
+        err = None if lo != lo else [[mean - lo], [hi - mean]]
+        ax.errorbar([mean], [-1], xerr=err, marker="D", color="tab:red", capsize=4)
+        ax.set_ylim(-1.8, len(tasks) - 0.4)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("difference (points); red: mean over tasks")
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path, subtitle)

@@ -1,15 +1,12 @@
 """build_report on a tiny store written by the test: every table and figure, missing cells kept."""
 
-import json
 import struct
-import zlib
 
 import pytest
 
 from mp1bench.report import build_report
 from mp1bench.report.collect import collect
 from mp1bench.report.plots import DPI, FIGSIZE
-from mp1bench.runner import expand
 
 EXPERIMENT = """
 profile = "smoke"
@@ -64,89 +61,18 @@ FIGURES = ["success_vs_time", "learning_curves", "success_vs_demos", "success_vs
 TABLES = ["table1", "inference", "dispersive", "flow_ratio", "cfg_form", "per_task", "iqm"]
 
 
-def _rate(*key) -> float:
-    return (zlib.crc32(repr(key).encode()) % 5) / 4  # 0, 0.25, ..., 1 over 4 episodes
-
-
-def _write_run(results, job) -> None:
-    run = results / "records" / job.spec.run_id
-    s = job.spec
-    if job.runtime:
-        rate = _rate(s.run_id, job.variant)
-        (run / "evals").mkdir(parents=True, exist_ok=True)
-        rec = {
-            "success": [i < rate * 4 for i in range(4)],
-            "success_rate": rate,
-            "infer_ms_median": 3.0 + len(job.variant),
-            "nfe": int(job.variant[-1]),
-            "epoch": 2,
-        }
-        (run / "evals" / f"{job.variant}.jsonl").write_text(json.dumps(rec) + "\n")
-        return
-    if run.exists():
-        return
-    run.mkdir(parents=True)
-    spec = {
-        "method": s.method,
-        "task": s.task,
-        "seed": s.seed,
-        "profile": s.profile,
-        "policy": dict(s.policy),
-        "train": dict(s.train),
-    }
-    (run / "spec.json").write_text(json.dumps({"run_id": s.run_id, "spec": spec}))
-    rates = [_rate(s.run_id, e) for e in range(3)]
-    ms = 20.0 if s.method == "dp3" else 4.0
-    with open(run / "evals.jsonl", "w") as f:
-        for e, r in enumerate(rates):
-            f.write(
-                json.dumps(
-                    {
-                        "epoch": e,
-                        "step": 10 * e,
-                        "success_rate": r,
-                        "success": [i < r * 4 for i in range(4)],
-                        "infer_ms_median": ms,
-                        "nfe": 10 if s.method == "dp3" else 1,
-                        # a run that saved rollout videos (eval_video=1) at its last evaluation
-                        **({"videos": ["videos/epoch2_s1.gif"]} if e == 2 and s.seed == 0 else {}),
-                    }
-                )
-                + "\n"
-            )
-    summary = {  # what a finished run's summary.json holds (records.Summary)
-        "run_id": s.run_id,
-        "steps": 30,
-        "top5_mean": sum(rates) / len(rates),
-        "final": rates[-1],
-        "best": max(rates),
-        "method": s.method,
-        "task": s.task,
-        "seed": s.seed,
-        "profile": s.profile,
-        "epochs": 2,
-        "eval_episodes": 4,
-        "eval_epochs": [0, 1, 2],
-        "success_rates": rates,
-        "infer_ms_median": ms,
-        "nfe": 10 if s.method == "dp3" else 1,
-        "n_params": 1000,
-        "profile_deviations": ["test"],
-    }
-    (run / "summary.json").write_text(json.dumps(summary))
-
-
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
+def store(tmp_path_factory, fake_runs):
     tmp = tmp_path_factory.mktemp("report")
     exp = tmp / "tiny.toml"
     exp.write_text(EXPERIMENT)
     results = tmp / "results"
-    jobs = expand(str(exp)).jobs
-    for job in sorted(jobs, key=lambda j: bool(j.runtime)):  # base runs before re-evaluations
+
+    def keep(job) -> bool:
         key = (job.spec.method, job.spec.task, job.spec.seed)
-        if key != MISSING and job.spec.task != "adroit-pen":  # adroit-pen: never run
-            _write_run(results, job)
+        return key != MISSING and job.spec.task != "adroit-pen"  # adroit-pen: never run
+
+    fake_runs(exp, results, keep)
     return exp, results, tmp / "report"
 
 

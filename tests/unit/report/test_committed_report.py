@@ -1,5 +1,6 @@
-"""The committed reports (results/table1_cpu/, results/scaling_cpu/) are what the report code
-makes from the committed run records (results/records/) and latency run (results/latency/)."""
+"""The committed reports (results/table1_cpu/, scaling_cpu/, ablations_cpu/) are what the
+report code makes from the committed run records (results/records/) and latency run
+(results/latency/)."""
 
 import shutil
 import subprocess
@@ -28,6 +29,7 @@ def committed_records() -> list[Path]:
 REPORTS = [  # (experiment, committed folder, build arguments)
     ("table1", "table1_cpu", {"profile": "cpu", "seeds": [0]}),
     ("scaling", "scaling_cpu", {"profile": "cpu"}),
+    ("ablations", "ablations_cpu", {"profile": "cpu", "seeds": [0]}),
 ]
 
 

@@ -1,0 +1,427 @@
+"""The ablations report: the paper's trained ablations (dispersive loss, flow ratio, number of
+demos, CFG form) and the inference-only NFE / DDIM sweeps, each beside what the paper says,
+with paired differences over tasks (a bootstrap interval and a probability of improvement)
+and a summary that says, per claim, whether the runs support it, contradict it or cannot
+settle it. Only the experiment's own tables: no Table 1, no inference table."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mp1bench.report import aggregate as agg
+from mp1bench.report import beside_paper as bp
+from mp1bench.report import paper, plots, stats
+from mp1bench.report import tables as tb
+from mp1bench.report.collect import collect
+from mp1bench.report.figure_defs import success_vs_demos, success_vs_nfe
+from mp1bench.report.table_defs import DISPERSIVE_ROWS, TABLES, label
+
+GROUP_TABLES = ("dispersive", "flow_ratio", "cfg_form")  # table_defs' ablation layouts
+SHARE = "share_r_eq_t"  # the flow_ratio group's variant prefix
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Runs of X against runs of Y on the tasks both have: per-task differences of seed means
+    (points), their mean with a task-bootstrap 95% interval, and P(X > Y) with its interval."""
+
+    kind: str  # dispersive, flow_ends, cfg_form, demos_gap (reference - other), demos_trend
+    name: str
+    claim: str  # what the paper says of it ("" when it says nothing)
+    sign: int  # +1: the paper says X > Y, -1: X < Y, 0: no claim
+    tasks: tuple[str, ...] = ()
+    diffs: tuple[float, ...] = ()
+    mean: float = math.nan
+    lo: float = math.nan
+    hi: float = math.nan
+    poi: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    seeds: int = 0
+
+    @property
+    def interval(self) -> bool:
+        return not math.isnan(self.lo)
+
+    def verdict(self) -> str:
+        """Return what the runs say of the paper's claim (the interval against 0)."""
+        if not self.tasks:
+            return "no runs yet"
+        if not self.interval:
+            return f"cannot settle ({len(self.tasks)} tasks: too few for an interval)"
+        if self.lo > 0 or self.hi < 0:
+            side = 1 if self.lo > 0 else -1
+            if not self.sign:
+                return "a difference (the paper makes no claim)"
+            return "supports" if side == self.sign else "contradicts"
+        return "cannot settle (the interval includes 0)"
+
+
+def compare(
+    x: pd.DataFrame, y: pd.DataFrame, kind: str, name: str, claim: str = "", sign: int = 0
+) -> Comparison:
+    """Return the Comparison of the done runs `x` against `y` (run cells of collect)."""
+    x, y = x[x.state == "done"], y[y.state == "done"]
+    common = sorted(set(x.task) & set(y.task))
+    if not common:
+        return Comparison(kind, name, claim, sign)
+    mx = agg.score_matrix(x[x.task.isin(common)])
+    my = agg.score_matrix(y[y.task.isin(common)])
+    diffs = 100 * (np.nanmean(mx, axis=1) - np.nanmean(my, axis=1))
+    seeds = int(min(np.sum(~np.isnan(mx), axis=1).min(), np.sum(~np.isnan(my), axis=1).min()))
+    mean, lo, hi = float(diffs.mean()), math.nan, math.nan
+    poi = (float(np.mean([stats._poi_task(a, b) for a, b in zip(mx, my)])), math.nan, math.nan)
+    if seeds >= 2:
+        poi = stats.probability_of_improvement(mx, my)
+    if len(common) >= agg.MIN_TASKS_TO_RESAMPLE:
+        _, lo, hi = stats.task_bootstrap_ci(diffs[:, None] / 100, stats.mean_score)
+        lo, hi = 100 * lo, 100 * hi
+        if seeds < 2:
+            poi = stats.task_bootstrap_poi(mx, my)
+    found = (tuple(common), tuple(diffs), mean, lo, hi, poi, seeds)
+    return Comparison(kind, name, claim, sign, *found)
+
+
+def _cells(df: pd.DataFrame, group: str, variant: str, method: str | None = None) -> pd.DataFrame:
+    rows = df[(df.group == group) & (df.variant == variant)]
+    return rows if method is None else rows[rows.method == method]
+
+
+def _shares(df: pd.DataFrame) -> list[str]:
+    """Return the flow_ratio variants ordered by their share of r = t rows."""
+    names = list(dict.fromkeys(df[df.group == "flow_ratio"].variant))
+    return sorted(names, key=lambda v: float(v.split("=")[-1]))
+
+
+def _demo_variants(df: pd.DataFrame) -> list[str]:
+    names = list(dict.fromkeys(df[df.group == "demos"].variant))
+    return sorted(names, key=lambda v: int(v.split("=")[-1]))
+
+
+def comparisons(df: pd.DataFrame, reference: str | None) -> list[Comparison]:
+    """Return every paired comparison the experiment's groups allow, in the report's order."""
+    out = []
+    if (df.group == "dispersive").any():
+        out.append(compare(
+            _cells(df, "dispersive", "on"), _cells(df, "dispersive", "off"), "dispersive",
+            "dispersive loss: on − off",
+            "improves all ten tasks, about 4–5 points on average", +1,
+        ))  # fmt: skip
+    shares = _shares(df)
+    if len(shares) >= 2:
+        lo_end, hi_end = shares[0], shares[-1]
+        out.append(compare(
+            _cells(df, "flow_ratio", lo_end), _cells(df, "flow_ratio", hi_end), "flow_ends",
+            f"flow ratio ends: {lo_end} − {hi_end}",
+            "one end collapses (average 72.6 against 2.4); which end depends on the reading",
+        ))  # fmt: skip
+    if (df.group == "cfg_form").any():
+        out.append(compare(
+            _cells(df, "cfg_form", "learned_null"), _cells(df, "cfg_form", "released"),
+            "cfg_form", "CFG form: learned_null − released",
+        ))  # fmt: skip
+    demos = _demo_variants(df)
+    methods = list(dict.fromkeys(df[df.group == "demos"].method))
+    others = [m for m in methods if m != reference]
+    if reference in methods:
+        for other in others:
+            for v in demos:
+                out.append(compare(
+                    _cells(df, "demos", v, reference), _cells(df, "demos", v, other), "demos_gap",
+                    f"{v}: {label(reference)} − {label(other)}",
+                    f"{label(reference)} beats {label(other)}, most with few demos", +1,
+                ))  # fmt: skip
+    if len(demos) >= 2:
+        for m in methods:
+            out.append(compare(
+                _cells(df, "demos", demos[-1], m), _cells(df, "demos", demos[0], m), "demos_trend",
+                f"{label(m)}: {demos[-1]} − {demos[0]}",
+                "success rises with the number of demos", +1,
+            ))  # fmt: skip
+    return out
+
+
+def _pm(c: Comparison) -> str:
+    if not c.tasks:
+        return tb.MISSING
+    return f"{c.mean:+.1f} [{c.lo:+.1f}, {c.hi:+.1f}]" if c.interval else f"{c.mean:+.1f}"
+
+
+def _poi_text(c: Comparison) -> str:
+    if not c.tasks:
+        return "—"
+    p, lo, hi = c.poi
+    return f"{p:.2f} [{lo:.2f}, {hi:.2f}]" if not math.isnan(lo) else f"{p:.2f}"
+
+
+def comparison_table(comps: list[Comparison]) -> pd.DataFrame:
+    """Return one row per comparison: tasks, mean difference [CI], P(X > Y), claim, verdict."""
+    return pd.DataFrame(
+        [
+            {
+                "Comparison (X − Y)": c.name,
+                "Tasks": len(c.tasks),
+                "Mean difference, points [95% CI]": _pm(c),
+                "P(X > Y)": _poi_text(c),
+                "The paper says": c.claim or "—",
+                "Verdict": c.verdict(),
+            }
+            for c in comps
+        ],
+        columns=[
+            "Comparison (X − Y)", "Tasks", "Mean difference, points [95% CI]", "P(X > Y)",
+            "The paper says", "Verdict",
+        ],
+    )  # fmt: skip
+
+
+def per_task_difference(tasks: pd.DataFrame, group: str, x: str, y: str) -> pd.DataFrame:
+    """Return per task of a two-variant group: X, Y and X − Y (seed means, %) and the paper's
+    difference where it prints both rows (the dispersive table)."""
+    g = tasks[tasks.group == group]
+    rows = []
+    for task in dict.fromkeys(g.task):
+        a, b = g[(g.task == task) & (g.variant == x)], g[(g.task == task) & (g.variant == y)]
+        va = float(a.iloc[0]["mean"]) if len(a) and a.iloc[0]["n_done"] else math.nan
+        vb = float(b.iloc[0]["mean"]) if len(b) and b.iloc[0]["n_done"] else math.nan
+        rows_x, rows_y = DISPERSIVE_ROWS.get(x, ""), DISPERSIVE_ROWS.get(y, "")
+        pa = paper.paper_value(group, rows_x, task) if group == "dispersive" else None
+        pb = paper.paper_value(group, rows_y, task) if group == "dispersive" else None
+        rows.append(
+            {
+                "Task": task,
+                x: tb.fmt_pm(va, None),
+                y: tb.fmt_pm(vb, None),
+                f"{x} − {y}": "—" if math.isnan(va - vb) else f"{va - vb:+.1f}",
+                "Paper's difference": f"{pa[0] - pb[0]:+.1f}" if pa and pb else "—",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def demos_table(tasks: pd.DataFrame) -> pd.DataFrame:
+    """Return success (%) per (method, number of demos): each task's seed mean and the mean
+    over tasks."""
+    g = tasks[tasks.group == "demos"]
+    columns = list(dict.fromkeys(g.task))
+    rows = []
+    for method in dict.fromkeys(g.method):
+        for v in sorted(set(g.variant), key=lambda v: int(v.split("=")[-1])):
+            cell = g[(g.method == method) & (g.variant == v)]
+            ours = agg.reduce_columns(
+                {**{c: cell[cell.task == c] for c in columns}, "average": cell},
+                counts={"average": len(columns)},
+            )
+            row = {"Method": label(method), "Demos": v.split("=")[-1]}
+            row.update({c: tb.cell(ours[c], None) for c in columns})
+            row["Average"] = tb.cell(ours["average"], None)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def flow_reading(c: Comparison) -> str:
+    """Return the sentence on which reading of the paper's flow ratio the measured ends
+    support (`c`: the lower share end minus the higher)."""
+    head = (
+        "The paper's flow-ratio table collapses at one end. Read as the code reads it "
+        "(ratio = share of r = t) the collapse is at share 1, all rows r = t; read as the "
+        "text says (ratio = share of r ≠ t), at share 0."
+    )
+    if not c.tasks:
+        return f"{head} No run at both ends yet."
+    if not c.interval or (c.lo <= 0 <= c.hi):
+        return (
+            f"{head} Ours: {c.name} = {_pm(c)} points over {len(c.tasks)} tasks, an interval "
+            f"that includes 0: {_seed_words(c)} cannot tell the readings apart."
+        )
+    which = "the code's reading (ratio = share)" if c.lo > 0 else "the text's reading"
+    end = "share 1" if c.lo > 0 else "share 0"
+    return f"{head} Ours is lower at {end} ({c.name} = {_pm(c)} points): {which}."
+
+
+def _seed_words(c: Comparison) -> str:
+    return "one seed" if c.seeds < 2 else f"{c.seeds} seeds"
+
+
+def _flow_figure(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | str:
+    """Success against the share of r = t rows (ours), with the paper's averages under both
+    readings of its ratio dashed beside."""
+    part = agg.sweep(
+        tasks[tasks.group == "flow_ratio"],
+        lambda r: r["overrides"].get("share_r_equals_t", 0.5),
+    )
+    if not len(part):
+        return "no data (no finished run of the 'flow_ratio' group)"
+    part = part.assign(method=part.method.map(label) + " (ours)")
+    ratios = sorted(paper.FLOW_RATIO_ROWS)
+    beside = {}
+    for name, to_ratio in (("paper, ratio = share", lambda s: s), ("paper, ratio = 1 − share",
+                                                                   lambda s: 1 - s)):
+        pts = []
+        for share in ratios:
+            value = paper.paper_value("flow_ratio", paper.flow_ratio_label(to_ratio(share)) or "",
+                                      "average")  # fmt: skip
+            if value:
+                pts.append({"x": share, "mean": value[0]})
+        beside[name] = pd.DataFrame(pts)
+    return plots.sweep_plot(
+        part, "share of each batch with r = t (the released code's flow_ratio)",
+        "Flow ratio: mean success over the group's tasks", fdir / "flow_ratio.png",
+        tb.caption_of("", agg.provenance(df[df.group == "flow_ratio"])), beside=beside,
+    )  # fmt: skip
+
+
+def _paired_figure(comps: list[Comparison], prov: str, fdir: Path) -> Path | str:
+    shown = [c for c in comps if c.tasks and c.kind in ("dispersive", "cfg_form", "flow_ends")]
+    if not shown:
+        return "no data (no task has runs of both variants)"
+    return plots.paired_differences(
+        [(c.name, c.tasks, c.diffs, c.mean, c.lo, c.hi) for c in shown],
+        "Per-task differences (points) and their mean with a 95% interval over tasks",
+        fdir / "paired.png",
+        prov,
+    )
+
+
+def summary_lines(
+    df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
+) -> list[str]:
+    """Return the report's opening summary, one line per ablation (computed from the runs)."""
+    trained = df[df.runtime.map(lambda r: not r)]
+    done = trained[trained.state == "done"]
+    seeds = sorted(set(done.seed))
+    eps = sorted(set(done.eval_episodes.dropna().astype(int)))
+    lines = [
+        "## Summary",
+        "",
+        f"- Runs: {len(done)} of {len(trained)} training cells done (seeds {seeds or '-'}, "
+        f"{', '.join(map(str, eps)) or '-'} episodes per evaluation); each group's default "
+        "variant is the plain training run, shared with Table 1.",
+    ]
+    for c in comps:
+        if c.kind in ("dispersive", "cfg_form", "demos_trend") and not c.tasks:
+            lines.append(f"- {c.name}: no task has runs of both yet.")
+        elif c.kind in ("dispersive", "cfg_form", "demos_trend"):
+            what = c.claim or "no such ablation"
+            lines.append(
+                f"- {c.name}: {_pm(c)} points over {len(c.tasks)} tasks, P(X > Y) "
+                f"{_poi_text(c)}. The paper: {what}. Verdict: {c.verdict()}."
+            )
+        elif c.kind == "flow_ends":
+            lines.append(f"- Flow ratio: {flow_reading(c)}")
+    gaps = [c for c in comps if c.kind == "demos_gap" and c.tasks]
+    if gaps:
+        text = ", ".join(f"{c.name.split(':')[0].split('=')[-1]} demos {_pm(c)}" for c in gaps)
+        lines.append(
+            f"- Demos, {gaps[0].name.split(': ')[1]} at each number of demos: {text} points. "
+            f"The paper: {gaps[0].claim}. Verdicts: {', '.join(c.verdict() for c in gaps)}."
+        )
+    nfe = bp.nfe_table(tasks)
+    if len(nfe):
+        words = _nfe_words(nfe)
+        lines.append(f"- NFE / DDIM steps (re-evaluations of the final weights): {words}.")
+    if not comps:
+        lines.append("- No ablation group has runs yet.")
+    lines += [
+        f"- How sure: {'one seed' if len(seeds) <= 1 else f'{len(seeds)} seeds'}, "
+        f"{', '.join(map(str, eps)) or '-'} episodes per evaluation. A 95% interval over the "
+        "5 to 10 tasks that includes 0 leaves the ablation unsettled here, and the verdict says "
+        "so rather than read the sign of a mean.",
+        "",
+    ]
+    return lines
+
+
+def _nfe_words(nfe: pd.DataFrame) -> str:
+    steps = [c for c in nfe.columns if c != "Method"]
+    parts = []
+    for _, r in nfe.iterrows():
+        vals = [(s, str(r[s]).split(" [")[0]) for s in steps if r[s] != "—"]
+        if vals:
+            (s0, v0), (s1, v1) = vals[0], vals[-1]
+            parts.append(f"{r['Method']} {v0} at {s0} and {v1} at {s1}")
+    return "; ".join(parts)
+
+
+def build_ablations_report(
+    exp: dict[str, Any],
+    experiment: str,
+    root: Path,
+    out_dir: Path,
+    profile: str | None,
+    seeds: list[int] | None,
+) -> Path:
+    """Write the ablations report's tables, figures and REPORT.md into `out_dir` (built aside
+    by the caller); return REPORT.md's path."""
+    df = collect(experiment, root, profile, seeds)
+    reference = exp.get("reference")
+    tasks = agg.per_task(df)
+    tdir, fdir = out_dir / "tables", out_dir / "figures"
+    tdir.mkdir(parents=True, exist_ok=True)
+    tasks.to_csv(tdir / "cells.csv", index=False)
+    comps = comparisons(df, reference)
+    prov = tb.caption_of("", agg.provenance(df))
+    lines = [f"# Report: {exp['name']}", "", tb.caption_of(f"Experiment {exp['name']}",
+                                                           agg.provenance(df)), ""]  # fmt: skip
+    summary = summary_lines(df, tasks, comps)
+    lines += summary + [f"- note: {n}" for n in exp.get("notes", [])] + [""]
+    (tdir / "summary.md").write_text("\n".join(summary[2:]).strip() + "\n")
+    made: list[tuple[str, pd.DataFrame, str, pd.DataFrame, str]] = [
+        ("comparisons", comparison_table(comps),
+         "Paired comparisons: X − Y per task, averaged over the tasks both have",
+         "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
+         "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
+         "on a task (ties one half), averaged over tasks", df, ""),
+    ]  # fmt: skip
+    defs = {t.name: t for t in TABLES}
+    for name in GROUP_TABLES:
+        if (df.group == name).any():
+            t = defs[name]
+            made.append((name, t.build(df, tasks), t.title, t.caption, df[df.group == name]))
+            ends = [c for c in comps if c.kind == "flow_ends"]
+            made[-1] += (flow_reading(ends[0]) if name == "flow_ratio" and ends else "",)
+    for group, x, y in (("dispersive", "on", "off"), ("cfg_form", "learned_null", "released")):
+        if (df.group == group).any():
+            made.append((f"{group}_per_task", per_task_difference(tasks, group, x, y),
+                         f"{defs[group].title.split(' (')[0]}: per-task difference",
+                         "seed means; the paper's difference is of its two printed rows",
+                         df[df.group == group], ""))  # fmt: skip
+    if (df.group == "demos").any():
+        made.append(("demos", demos_table(tasks), "Ablation: number of demos (success %)",
+                     "the paper's figure prints no numbers in its source (an empty "
+                     "\\includegraphics); its text: success rises with the number of demos, "
+                     f"and {label(reference)} beats the other method, most with few demos",
+                     df[df.group == "demos"], ""))  # fmt: skip
+    nfe = bp.nfe_table(tasks)
+    if len(nfe):
+        made.append(("nfe_ddim", nfe,
+                     "Success (%) vs NFE / DDIM steps: re-evaluations of the Table 1 weights",
+                     "mean over tasks of one re-evaluation of each run's final weights",
+                     df[df.group.isin(["nfe", "ddim_steps"])], ""))  # fmt: skip
+    lines += ["## Tables", ""]
+    for name, table, title, extra, cells, after in made:
+        if len(cells) and (cells.state == "missing").all() and name != "comparisons":
+            lines += [f"### {title}", "", f"No run of it is done yet ({len(cells)} cells).", ""]
+            continue
+        caption = tb.caption_of(title, agg.provenance(cells), extra)
+        tb.write_table(table, name, caption, tdir)
+        lines += [f"### {title}", "", tb.to_markdown(table, caption)]
+        lines += [after, ""] if after else []
+        lines += [f"Files: `tables/{name}.md`, `tables/{name}.tex`, `tables/{name}.csv`", ""]
+    figures = {
+        "paired differences": _paired_figure(comps, prov, fdir),
+        "flow ratio": _flow_figure(df, tasks, fdir),
+        "success vs demos": success_vs_demos(df, tasks, fdir),
+        "success vs NFE / DDIM steps": success_vs_nfe(df, tasks, fdir),
+    }
+    lines += ["## Figures", ""]
+    for name, res in figures.items():
+        body = f"![{name}](figures/{res.name})" if isinstance(res, Path) else res
+        lines += [f"### {name}", "", body, ""]
+    report = out_dir / "REPORT.md"
+    report.write_text("\n".join(lines))
+    return report

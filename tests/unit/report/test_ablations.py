@@ -1,0 +1,143 @@
+"""The ablations report on fake records: only its own tables and figures, paired differences
+that equal the records' numbers, verdicts that follow the interval, and one line for a
+comparison without runs."""
+
+import math
+
+import pandas as pd
+import pytest
+
+from mp1bench.report import build_report
+from mp1bench.report.ablations import Comparison, flow_reading
+from mp1bench.report.collect import collect
+
+TASKS = '["door-open", "button-press", "drawer-close", "reach", "push"]'
+EXPERIMENT = f"""
+profile = "smoke"
+reference = "mp1"
+report = "ablations"
+
+[[grid]]
+name = "dispersive"
+methods = ["mp1"]
+tasks = {TASKS}
+seeds = [0]
+variants = [{{ name = "on" }}, {{ name = "off", overrides = {{ dispersive = false }} }}]
+
+[[grid]]
+name = "flow_ratio"
+methods = ["mp1"]
+tasks = ["door-open", "reach"]
+seeds = [0]
+variants = [{{ name = "share_r_eq_t=0", overrides = {{ share_r_equals_t = 0.0 }} }},
+            {{ name = "share_r_eq_t=1", overrides = {{ share_r_equals_t = 1.0 }} }}]
+
+[[grid]]
+name = "demos"
+methods = ["mp1", "flowpolicy"]
+tasks = {TASKS}
+seeds = [0]
+variants = [{{ name = "n_demos=2", overrides = {{ n_demos = 2 }} }},
+            {{ name = "n_demos=5", overrides = {{ n_demos = 5 }} }}]
+
+[[grid]]
+name = "cfg_form"
+methods = ["mp1"]
+tasks = ["door-open"]
+seeds = [0]
+variants = [{{ name = "released" }},
+            {{ name = "learned_null", overrides = {{ cfg_form = "learned_null" }} }}]
+
+[[grid]]
+name = "nfe"
+methods = ["mp1"]
+tasks = ["door-open"]
+seeds = [0]
+variants = [{{ name = "nfe=1", runtime = {{ nfe = 1 }} }},
+            {{ name = "nfe=2", runtime = {{ nfe = 2 }} }}]
+"""
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, fake_runs):
+    tmp = tmp_path_factory.mktemp("ablations")
+    exp = tmp / "abl.toml"
+    exp.write_text(EXPERIMENT)
+    results = tmp / "results"
+    fake_runs(exp, results, lambda job: job.variant != "learned_null")  # never run
+    return exp, results, build_report(str(exp), results_root=results, out=tmp / "report")
+
+
+def test_the_report_holds_only_its_own_tables_and_figures(report):
+    _, _, path = report
+    tables = {p.stem for p in (path.parent / "tables").glob("*.md")}
+    assert tables == {
+        "comparisons", "summary", "dispersive", "dispersive_per_task", "flow_ratio",
+        "cfg_form", "cfg_form_per_task", "demos", "nfe_ddim",
+    }  # fmt: skip
+    figures = {p.stem for p in (path.parent / "figures").glob("*.png")}
+    assert figures == {"paired", "flow_ratio", "success_vs_demos", "success_vs_nfe"}
+    text = path.read_text()
+    assert "### Table 1" not in text and "### Table 2" not in text
+    assert "- CFG form: learned_null − released: no task has runs of both yet." in text
+
+
+def test_the_paired_difference_is_the_records_mean_difference(report):
+    exp, results, path = report
+    df = collect(str(exp), results)
+    d = df[(df.group == "dispersive") & (df.state == "done")]
+    on = d[d.variant == "on"].set_index("task").top5.astype(float)
+    off = d[d.variant == "off"].set_index("task").top5.astype(float)
+    want = 100 * float((on - off.reindex(on.index)).mean())
+    table = pd.read_csv(path.parent / "tables" / "comparisons.csv")
+    row = table[table["Comparison (X − Y)"] == "dispersive loss: on − off"].iloc[0]
+    assert row["Tasks"] == 5
+    mean, interval = row["Mean difference, points [95% CI]"].split(" [")
+    assert float(mean) == pytest.approx(want, abs=0.051)
+    lo, hi = (float(v) for v in interval.rstrip("]").split(", "))
+    assert lo <= float(mean) <= hi  # five tasks: an interval over tasks
+    ends = table[table["Comparison (X − Y)"].str.startswith("flow ratio ends")].iloc[0]
+    assert ends["Tasks"] == 2 and "[" not in ends["Mean difference, points [95% CI]"]
+    assert ends["Verdict"].startswith("cannot settle (2 tasks")
+
+
+def test_a_standard_report_leaves_out_figures_of_groups_it_lacks(tmp_path, fake_runs):
+    exp = tmp_path / "plain.toml"
+    exp.write_text('profile = "smoke"\n[[grid]]\nmethods = ["mp1"]\ntasks = ["door-open"]\n'
+                   "seeds = [0]\n")  # fmt: skip
+    fake_runs(exp, tmp_path / "results")
+    text = build_report(str(exp), tmp_path / "results", tmp_path / "out").read_text()
+    assert "success_vs_demos" not in text and "success_vs_nfe" not in text
+    assert "learning_curves" in text and "No run of it" not in text
+
+
+def _comp(lo: float, hi: float, sign: int = 1) -> Comparison:
+    return Comparison("dispersive", "x − y", "claim", sign, ("a",) * 5, (0.0,) * 5,
+                      (lo + hi) / 2, lo, hi)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "sign", "verdict"),
+    [
+        (1.0, 5.0, 1, "supports"),
+        (1.0, 5.0, -1, "contradicts"),
+        (-5.0, -1.0, 1, "contradicts"),
+        (-1.0, 5.0, 1, "cannot settle (the interval includes 0)"),
+        (1.0, 5.0, 0, "a difference (the paper makes no claim)"),
+    ],
+)
+def test_the_verdict_follows_the_interval(lo, hi, sign, verdict):
+    assert _comp(lo, hi, sign).verdict() == verdict
+
+
+def test_no_interval_and_no_runs_settle_nothing():
+    few = Comparison("dispersive", "x − y", "c", 1, ("a", "b"), (30.0, 40.0), 35.0)
+    assert math.isnan(few.lo) and few.verdict().startswith("cannot settle (2 tasks")
+    assert Comparison("dispersive", "x − y", "c", 1).verdict() == "no runs yet"
+
+
+def test_the_flow_reading_follows_the_measured_ends():
+    assert "the code's reading" in flow_reading(_comp(10.0, 40.0))
+    assert "Ours is lower at share 1" in flow_reading(_comp(10.0, 40.0))
+    assert "the text's reading" in flow_reading(_comp(-40.0, -10.0))
+    assert "cannot tell the readings apart" in flow_reading(_comp(-10.0, 40.0))

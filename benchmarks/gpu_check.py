@@ -34,6 +34,7 @@ TESTS = [
     "tests/unit/envs/test_egl_device.py",
     "tests/unit/evaluate/test_evaluator.py",
     "tests/unit/runner/test_gpu_path.py",
+    "tests/unit/runner/test_gpus.py",
 ]
 XML = """<mujoco><worldbody><camera name="cam" pos="0 0 2" xyaxes="1 0 0 0 1 0"/>
 <geom type="plane" size="1 1 1"/><geom type="box" size="0.2 0.2 0.2" pos="0 0 0.3"/>

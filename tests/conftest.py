@@ -123,3 +123,33 @@ def plugins_on_path(tmp_path_factory):
     else:
         os.environ["PYTHONPATH"] = old_pythonpath
     registry.refresh()
+
+
+# A profile for the fake plugin suite (tests/fixtures/fakeplugin): tiny training, one thread.
+FAKE_TRAIN = {
+    "epochs": 2,
+    "batch_size": 16,
+    "n_demos": 2,
+    "num_points": 16,
+    "eval_every": 1,
+    "eval_episodes": 2,
+    "ckpt_every": 1,
+    "warmup_steps": 2,
+    "num_threads": 1,
+}
+
+
+@pytest.fixture
+def fake_profile(tmp_path):
+    """Return write(policy="", file="fake.toml", **train) -> the path of a fake-suite profile
+    file in tmp_path: FAKE_TRAIN with `train` over it, then `policy` (TOML text of
+    [policy.<method>] sections)."""
+
+    def write(policy: str = "", file: str = "fake.toml", **train) -> Path:
+        lines = ['description = "fake"', 'deviations = ["fake suite"]', "[train]"]
+        lines += [f"{k} = {v}" for k, v in {**FAKE_TRAIN, **train}.items()]
+        path = tmp_path / file
+        path.write_text("\n".join(lines) + "\n" + policy)
+        return path
+
+    return write

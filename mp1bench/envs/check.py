@@ -58,6 +58,8 @@ class TaskCheck:
         out = []
         if not self.objects:
             out.append("no object to see (the goal is drawn in no image)")
+        elif not self.min_points:  # vis_episodes=0: no frame was measured
+            out.append("visibility not measured")
         elif min(self.min_points.get((f, SIZES[0]), 0) for f in FRAMES) < MIN_OBJECT_POINTS:
             out.append(f"an object has < {MIN_OBJECT_POINTS} of {SIZES[0]} points")
         return out
@@ -77,7 +79,7 @@ def _mid_state_recorder(env: Any) -> tuple[Callable[..., None], list[Any], list[
     return on_step, states, first
 
 
-def _visibility(env: Any, n_objects: int) -> dict[tuple[int], tuple[int, float]]:
+def _visibility(env: Any, n_objects: int) -> dict[int, tuple[int, float]]:
     """Return {size: (fewest points on one object, share of points on all objects)} now."""
     out = {}
     for size, (_, labels) in env.labelled_clouds(SIZES).items():

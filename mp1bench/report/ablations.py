@@ -106,42 +106,65 @@ def comparisons(df: pd.DataFrame, reference: str | None) -> list[Comparison]:
     """Return every paired comparison the experiment's groups allow, in the report's order."""
     out = []
     if (df.group == "dispersive").any():
-        out.append(compare(
-            _cells(df, "dispersive", "on"), _cells(df, "dispersive", "off"), "dispersive",
-            "dispersive loss: on − off",
-            "improves all ten tasks, about 4–5 points on average", +1,
-        ))  # fmt: skip
+        out.append(
+            compare(
+                _cells(df, "dispersive", "on"),
+                _cells(df, "dispersive", "off"),
+                "dispersive",
+                "dispersive loss: on − off",
+                "improves all ten tasks, about 4–5 points on average",
+                +1,
+            )
+        )
     shares = _shares(df)
     if len(shares) >= 2:
         lo_end, hi_end = shares[0], shares[-1]
-        out.append(compare(
-            _cells(df, "flow_ratio", lo_end), _cells(df, "flow_ratio", hi_end), "flow_ends",
-            f"flow ratio ends: {lo_end} − {hi_end}",
-            "one end collapses (average 72.6 against 2.4); which end depends on the reading",
-        ))  # fmt: skip
+        out.append(
+            compare(
+                _cells(df, "flow_ratio", lo_end),
+                _cells(df, "flow_ratio", hi_end),
+                "flow_ends",
+                f"flow ratio ends: {lo_end} − {hi_end}",
+                "one end collapses (average 72.6 against 2.4); which end depends on the reading",
+            )
+        )
     if (df.group == "cfg_form").any():
-        out.append(compare(
-            _cells(df, "cfg_form", "learned_null"), _cells(df, "cfg_form", "released"),
-            "cfg_form", "CFG form: learned_null − released",
-        ))  # fmt: skip
+        out.append(
+            compare(
+                _cells(df, "cfg_form", "learned_null"),
+                _cells(df, "cfg_form", "released"),
+                "cfg_form",
+                "CFG form: learned_null − released",
+            )
+        )
     demos = _demo_variants(df)
     methods = list(dict.fromkeys(df[df.group == "demos"].method))
     others = [m for m in methods if m != reference]
     if reference in methods:
         for other in others:
             for v in demos:
-                out.append(compare(
-                    _cells(df, "demos", v, reference), _cells(df, "demos", v, other), "demos_gap",
-                    f"{v}: {label(reference)} − {label(other)}",
-                    f"{label(reference)} beats {label(other)}, most with few demos", +1,
-                ))  # fmt: skip
+                out.append(
+                    compare(
+                        _cells(df, "demos", v, reference),
+                        _cells(df, "demos", v, other),
+                        "demos_gap",
+                        f"{v}: {label(reference)} − {label(other)}",
+                        f"{label(reference)} beats {label(other)}, most with few demos",
+                        +1,
+                    )
+                )
     if len(demos) >= 2:
         for m in methods:
-            out.append(compare(
-                _cells(df, "demos", demos[-1], m), _cells(df, "demos", demos[0], m), "demos_trend",
-                f"{label(m)}: {demos[-1]} − {demos[0]}",
-                "success rises with the number of demos", +1,
-            ))  # fmt: skip
+            out.append(
+                compare(
+                    _cells(df, "demos", demos[-1], m),
+                    _cells(df, "demos", demos[0], m),
+                    "demos_trend",
+                    f"{label(m)}: {demos[-1]} − {demos[0]}",
+                    "success rises with the number of demos",
+                    +1,
+                )
+            )
     return out
 
 
@@ -173,10 +196,14 @@ def comparison_table(comps: list[Comparison]) -> pd.DataFrame:
             for c in comps
         ],
         columns=[
-            "Comparison (X − Y)", "Tasks", "Mean difference, points [95% CI]", "P(X > Y)",
-            "The paper says", "Verdict",
+            "Comparison (X − Y)",
+            "Tasks",
+            "Mean difference, points [95% CI]",
+            "P(X > Y)",
+            "The paper says",
+            "Verdict",
         ],
-    )  # fmt: skip
+    )
 
 
 def per_task_difference(tasks: pd.DataFrame, group: str, x: str, y: str) -> pd.DataFrame:
@@ -259,20 +286,26 @@ def _flow_figure(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | st
     part = part.assign(method=part.method.map(label) + " (ours)")
     ratios = sorted(paper.FLOW_RATIO_ROWS)
     beside = {}
-    for name, to_ratio in (("paper, ratio = share", lambda s: s), ("paper, ratio = 1 − share",
-                                                                   lambda s: 1 - s)):
+    for name, to_ratio in (
+        ("paper, ratio = share", lambda s: s),
+        ("paper, ratio = 1 − share", lambda s: 1 - s),
+    ):
         pts = []
         for share in ratios:
-            value = paper.paper_value("flow_ratio", paper.flow_ratio_label(to_ratio(share)) or "",
-                                      "average")  # fmt: skip
+            value = paper.paper_value(
+                "flow_ratio", paper.flow_ratio_label(to_ratio(share)) or "", "average"
+            )
             if value:
                 pts.append({"x": share, "mean": value[0]})
         beside[name] = pd.DataFrame(pts)
     return plots.sweep_plot(
-        part, "share of each batch with r = t (the released code's flow_ratio)",
-        "Flow ratio: mean success over the group's tasks", fdir / "flow_ratio.png",
-        tb.caption_of("", agg.provenance(df[df.group == "flow_ratio"])), beside=beside,
-    )  # fmt: skip
+        part,
+        "share of each batch with r = t (the released code's flow_ratio)",
+        "Flow ratio: mean success over the group's tasks",
+        fdir / "flow_ratio.png",
+        tb.caption_of("", agg.provenance(df[df.group == "flow_ratio"])),
+        beside=beside,
+    )
 
 
 def _paired_figure(comps: list[Comparison], prov: str, fdir: Path) -> Path | str:
@@ -287,9 +320,7 @@ def _paired_figure(comps: list[Comparison], prov: str, fdir: Path) -> Path | str
     )
 
 
-def summary_lines(
-    df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
-) -> list[str]:
+def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]) -> list[str]:
     """Return the report's opening summary, one line per ablation (computed from the runs)."""
     trained = df[df.runtime.map(lambda r: not r)]
     done = trained[trained.state == "done"]
@@ -365,18 +396,27 @@ def build_ablations_report(
     tasks.to_csv(tdir / "cells.csv", index=False)
     comps = comparisons(df, reference)
     prov = tb.caption_of("", agg.provenance(df))
-    lines = [f"# Report: {exp['name']}", "", tb.caption_of(f"Experiment {exp['name']}",
-                                                           agg.provenance(df)), ""]  # fmt: skip
+    lines = [
+        f"# Report: {exp['name']}",
+        "",
+        tb.caption_of(f"Experiment {exp['name']}", agg.provenance(df)),
+        "",
+    ]
     summary = summary_lines(df, tasks, comps)
     lines += summary + [f"- note: {n}" for n in exp.get("notes", [])] + [""]
     (tdir / "summary.md").write_text("\n".join(summary[2:]).strip() + "\n")
     made: list[tuple[str, pd.DataFrame, str, pd.DataFrame, str]] = [
-        ("comparisons", comparison_table(comps),
-         "Paired comparisons: X − Y per task, averaged over the tasks both have",
-         "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
-         "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
-         "on a task (ties one half), averaged over tasks", df, ""),
-    ]  # fmt: skip
+        (
+            "comparisons",
+            comparison_table(comps),
+            "Paired comparisons: X − Y per task, averaged over the tasks both have",
+            "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
+            "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
+            "on a task (ties one half), averaged over tasks",
+            df,
+            "",
+        ),
+    ]
     defs = {t.name: t for t in TABLES}
     for name in GROUP_TABLES:
         if (df.group == name).any():
@@ -386,22 +426,41 @@ def build_ablations_report(
             made[-1] += (flow_reading(ends[0]) if name == "flow_ratio" and ends else "",)
     for group, x, y in (("dispersive", "on", "off"), ("cfg_form", "learned_null", "released")):
         if (df.group == group).any():
-            made.append((f"{group}_per_task", per_task_difference(tasks, group, x, y),
-                         f"{defs[group].title.split(' (')[0]}: per-task difference",
-                         "seed means; the paper's difference is of its two printed rows",
-                         df[df.group == group], ""))  # fmt: skip
+            made.append(
+                (
+                    f"{group}_per_task",
+                    per_task_difference(tasks, group, x, y),
+                    f"{defs[group].title.split(' (')[0]}: per-task difference",
+                    "seed means; the paper's difference is of its two printed rows",
+                    df[df.group == group],
+                    "",
+                )
+            )
     if (df.group == "demos").any():
-        made.append(("demos", demos_table(tasks), "Ablation: number of demos (success %)",
-                     "the paper's figure prints no numbers in its source (an empty "
-                     "\\includegraphics); its text: success rises with the number of demos, "
-                     f"and {label(reference)} beats the other method, most with few demos",
-                     df[df.group == "demos"], ""))  # fmt: skip
+        made.append(
+            (
+                "demos",
+                demos_table(tasks),
+                "Ablation: number of demos (success %)",
+                "the paper's figure prints no numbers in its source (an empty "
+                "\\includegraphics); its text: success rises with the number of demos, "
+                f"and {label(reference)} beats the other method, most with few demos",
+                df[df.group == "demos"],
+                "",
+            )
+        )
     nfe = bp.nfe_table(tasks)
     if len(nfe):
-        made.append(("nfe_ddim", nfe,
-                     "Success (%) vs NFE / DDIM steps: re-evaluations of the Table 1 weights",
-                     "mean over tasks of one re-evaluation of each run's final weights",
-                     df[df.group.isin(["nfe", "ddim_steps"])], ""))  # fmt: skip
+        made.append(
+            (
+                "nfe_ddim",
+                nfe,
+                "Success (%) vs NFE / DDIM steps: re-evaluations of the Table 1 weights",
+                "mean over tasks of one re-evaluation of each run's final weights",
+                df[df.group.isin(["nfe", "ddim_steps"])],
+                "",
+            )
+        )
     lines += ["## Tables", ""]
     for name, table, title, extra, cells, after in made:
         if len(cells) and (cells.state == "missing").all() and name != "comparisons":

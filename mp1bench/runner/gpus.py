@@ -11,10 +11,16 @@ import torch
 
 def visible_gpus() -> list[str]:
     """Return the ids of the GPUs this process may use: the entries of CUDA_VISIBLE_DEVICES
-    when it is set (numbers or UUIDs), else 0 .. device_count - 1 ([] without CUDA)."""
+    when it is set (numbers or UUIDs) up to the first invalid one (CUDA hides it and every
+    entry after it: "-1,0" is no GPU), else 0 .. device_count - 1 ([] without CUDA)."""
     listed = os.environ.get("CUDA_VISIBLE_DEVICES")
     if listed is not None:
-        return [g.strip() for g in listed.split(",") if g.strip() and g.strip() != "-1"]
+        out = []
+        for entry in (g.strip() for g in listed.split(",")):
+            if not entry or entry.startswith("-"):
+                break
+            out.append(entry)
+        return out
     return [str(i) for i in range(torch.cuda.device_count())] if torch.cuda.is_available() else []
 
 

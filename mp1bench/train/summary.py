@@ -11,7 +11,7 @@ import torch
 from mp1bench.config import to_dict
 from mp1bench.host import where
 from mp1bench.profiles import load_profile
-from mp1bench.records import Summary, protocols
+from mp1bench.records import SCHEMA, Summary, protocols
 
 
 def run_summary(trainer: Any, model: torch.nn.Module, step: int, wall: float) -> Summary:
@@ -27,6 +27,7 @@ def run_summary(trainer: Any, model: torch.nn.Module, step: int, wall: float) ->
     nan = float("nan")
     return Summary.read(
         {
+            "schema": SCHEMA,
             "run_id": trainer.spec.run_id,
             "method": trainer.spec.method,
             "task": trainer.spec.task,

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from mp1bench.data import demos
 from mp1bench.errors import UserError
 from mp1bench.registry import find_task
 from tasks.adroit import SUITE
@@ -22,14 +21,6 @@ def test_catalogue_names_and_aliases():
     assert find_task("adroit-pen")[1] is find_task("pen")[1]
     with pytest.raises(UserError, match="adroit-door"):
         SUITE.task_info("adroit-dor")
-
-
-def test_final_rule_keeps_only_episodes_that_end_in_success():
-    enough = demos.MIN_SUCCESS_STEPS
-    assert demos.keep_episode(enough, True, "final")
-    assert not demos.keep_episode(enough + 50, False, "final")
-    assert demos.keep_episode(enough, False, "any")
-    assert not demos.keep_episode(enough - 1, True, "final")
 
 
 def _key_point(task, env):

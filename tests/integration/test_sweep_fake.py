@@ -27,23 +27,6 @@ seeds = [0, 1, 2]
 variants = [{{ name = "h32" }}, {{ name = "h16", overrides = {{ hidden = 16 }} }}]
 """
 
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 4
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 2
-eval_episodes = 2
-ckpt_every = 1
-warmup_steps = 2
-num_threads = 1
-[policy.fake_mlp]
-sleep_s = 0.02
-"""
-
 
 @pytest.fixture(scope="module")
 def fake_plugin(plugins_on_path):
@@ -79,16 +62,16 @@ def run_ids(exp_file):
     return out
 
 
-def setup_files(tmp_path):
-    prof = tmp_path / "fakeprof.toml"
-    prof.write_text(PROFILE)
+def setup_files(tmp_path, fake_profile):
+    prof = fake_profile("[policy.fake_mlp]\nsleep_s = 0.02\n", "fakeprof.toml", epochs=4,
+                        eval_every=2)  # fmt: skip
     exp = tmp_path / "fake.toml"
     exp.write_text(EXPERIMENT.format(profile=prof))
     return exp
 
 
-def test_sweep_of_12_runs_survives_sigkill(fake_plugin, tmp_path):
-    exp = setup_files(tmp_path)
+def test_sweep_of_12_runs_survives_sigkill(fake_plugin, tmp_path, fake_profile):
+    exp = setup_files(tmp_path, fake_profile)
     results, data = tmp_path / "results", tmp_path / "data"
     args = ["sweep", str(exp), "--results", str(results), "--data", str(data)]
     ids = run_ids(exp)
@@ -124,8 +107,8 @@ def test_sweep_of_12_runs_survives_sigkill(fake_plugin, tmp_path):
     assert "12 done" in out
 
 
-def test_sweep_through_submitit_local_cluster(fake_plugin, tmp_path):
-    exp = setup_files(tmp_path)
+def test_sweep_through_submitit_local_cluster(fake_plugin, tmp_path, fake_profile):
+    exp = setup_files(tmp_path, fake_profile)
     results, data = tmp_path / "results", tmp_path / "data"
     proc = cli(
         "sweep",

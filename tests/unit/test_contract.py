@@ -16,20 +16,6 @@ from mp1bench.profiles import resolve
 
 POL, SUITES = registry.POLICY_GROUP, registry.TASK_GROUP
 SHAPES = Shapes(num_points=16, agent_pos_dim=2, action_dim=2)
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 2
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 1
-eval_episodes = 2
-ckpt_every = 1
-warmup_steps = 2
-num_threads = 1
-"""
 
 
 @pytest.fixture
@@ -84,9 +70,8 @@ def test_a_non_conforming_suite_is_refused_and_never_blocks_the_others(plugin_en
     assert "nosuite" not in registry.all_suites() and "metaworld" in registry.all_suites()
 
 
-def test_the_refusal_comes_before_any_demo_or_step(plugins, tmp_path, capsys):
-    prof = tmp_path / "fake.toml"
-    prof.write_text(PROFILE)
+def test_the_refusal_comes_before_any_demo_or_step(plugins, tmp_path, capsys, fake_profile):
+    prof = fake_profile()
     results, data = tmp_path / "results", tmp_path / "data"
     args = ["--profile", str(prof), "--results", str(results), "--data", str(data)]
     assert main(["train", "no_predict", "fake-reach", *args]) == 2

@@ -16,29 +16,12 @@ from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 3
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 3
-eval_episodes = 4
-eval_batch = 2
-ckpt_every = 1
-warmup_steps = 2
-num_threads = 1
-"""
-
 
 @pytest.fixture
-def finished(plugin_entry_points, tmp_path):
+def finished(plugin_entry_points, tmp_path, fake_profile):
     plugin_entry_points("mp1bench.policies", "hand_mlp", "mp1bench_fake.hand:HandMLP")
     plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
-    prof = tmp_path / "fake.toml"
-    prof.write_text(PROFILE)
+    prof = fake_profile(epochs=3, eval_every=3, eval_episodes=4, eval_batch=2)
     spec = resolve("hand_mlp", "fake-reach", 0, str(prof))[0]
     root, data = tmp_path / "results", tmp_path / "data"
     Trainer(spec, root, data, progress=False)()

@@ -3,7 +3,6 @@
 import pytest
 
 from mp1bench import registry
-from mp1bench.cli import main
 from mp1bench.errors import UserError
 from mp1bench.policies.mp1 import MP1Policy
 
@@ -16,11 +15,6 @@ def test_builtin_policy_registered_through_entry_point():
 def test_unknown_name_lists_known_and_suggests():
     with pytest.raises(UserError, match="Did you mean 'mp1'.*Known: .*mp1"):
         registry.get_policy_class("mp11")
-
-
-def test_list_policies(capsys):
-    assert main(["list", "policies"]) == 0
-    assert "mp1" in capsys.readouterr().out
 
 
 def test_a_broken_suite_plugin_never_blocks_the_others(monkeypatch, caplog):

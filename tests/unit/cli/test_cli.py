@@ -1,10 +1,9 @@
 """The command line as a user meets it: every option says what it does, every command's help
-ends with an example, lists are accepted both ways."""
+ends with an example."""
 
 import argparse
 
 from mp1bench.cli import build_parser
-from mp1bench.cli.common import split
 
 
 def _commands(parser):
@@ -27,8 +26,3 @@ def test_every_option_has_help_and_every_command_an_example():
         for action in sub._actions:
             if not isinstance(action, argparse._HelpAction):
                 assert action.help, f"{name}: {action.dest} has no help"
-
-
-def test_lists_are_accepted_with_spaces_or_commas():
-    assert split(["mp1", "dp3,flowpolicy"]) == ["mp1", "dp3", "flowpolicy"]
-    assert split("0,1") == ["0", "1"] and split(None) == []

@@ -1,7 +1,9 @@
-"""The EMA update: fused multi-tensor kernels, the same numbers as the per-tensor loop."""
+"""The EMA: its decay schedule and average, and the fused multi-tensor update, the same
+numbers as the per-tensor loop."""
 
 import copy
 
+import pytest
 import torch
 from torch import nn
 from torch.utils._python_dispatch import TorchDispatchMode
@@ -52,3 +54,19 @@ def test_one_kernel_per_operation_not_one_per_tensor():
         ema.update(net)
     assert ops.names.count("_foreach_mul_") == 1 and ops.names.count("_foreach_add_") == 1
     assert "mul_" not in ops.names and "add_" not in ops.names and "copy_" not in ops.names
+
+
+def test_ema_decay_schedule_and_average():
+    assert ema_decay(0) == ema_decay(1) == 0.0
+    assert ema_decay(10) == pytest.approx(1 - 10**-0.75)
+    assert ema_decay(10**9) == 0.9999
+    model = torch.nn.Linear(2, 1)
+    ema = EMA(model)
+    ema.update(model)  # decay 0: a copy
+    ema.update(model)
+    torch.testing.assert_close(ema.model.weight, model.weight)
+    with torch.no_grad():
+        model.weight.add_(1.0)
+    d = ema.update(model)
+    expected = model.weight - (1 - d) * 0 - d * 1.0
+    torch.testing.assert_close(ema.model.weight, expected)

@@ -17,25 +17,14 @@ from mp1bench.records import RunRecords
 from mp1bench.runner.status import job_state
 from mp1bench.train import Trainer
 
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 2
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 1
-eval_episodes = 2
-ckpt_every = 1
-warmup_steps = 2
-num_threads = 1
-[policy.mp1]
+MP1_TINY = """[policy.mp1]
 down_dims = [8, 16]
 time_embed_dim = 8
 point_dim = 8
 state_sizes = [8, 8]
 """
+
+
 EXPERIMENT = """
 profile = "{profile}"
 [[grid]]
@@ -47,12 +36,11 @@ seeds = [0]
 
 
 @pytest.fixture
-def setup(plugin_entry_points, tmp_path):
+def setup(plugin_entry_points, tmp_path, fake_profile):
     plugin_entry_points("mp1bench.policies", "fake_mlp", "mp1bench_fake:FakeMLPPolicy")
     plugin_entry_points("mp1bench.policies", "hand_mlp", "mp1bench_fake.hand:HandMLP")
     plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
-    prof = tmp_path / "fake.toml"
-    prof.write_text(PROFILE)
+    prof = fake_profile(MP1_TINY)
     exp = tmp_path / "exp.toml"
     exp.write_text(EXPERIMENT.format(profile=prof))
     root, data = tmp_path / "results", tmp_path / "data"

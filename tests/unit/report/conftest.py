@@ -11,6 +11,56 @@ import pytest
 
 from mp1bench.runner import expand
 
+EXPERIMENT = """
+profile = "smoke"
+notes = ["a test store of fake runs"]
+
+[[grid]]
+name = "main"
+methods = ["mp1", "dp3"]
+tasks = ["door-open", "button-press"]
+seeds = [0, 1]
+
+[[grid]]
+name = "nfe"
+methods = ["mp1"]
+tasks = ["door-open", "button-press"]
+seeds = [0, 1]
+variants = [{ name = "nfe=1", runtime = { nfe = 1 } }, { name = "nfe=2", runtime = { nfe = 2 } }]
+
+[[grid]]
+name = "demos"
+methods = ["mp1"]
+tasks = ["door-open"]
+seeds = [0]
+variants = [{ name = "n_demos=2", overrides = { n_demos = 2 } },
+            { name = "n_demos=5", overrides = { n_demos = 5 } }]
+
+[[grid]]
+name = "dispersive"
+methods = ["mp1"]
+tasks = ["adroit-pen", "door-open"]
+seeds = [0]
+variants = [{ name = "on" }, { name = "off", overrides = { dispersive = false } }]
+
+[[grid]]
+name = "flow_ratio"
+methods = ["mp1"]
+tasks = ["door-open"]
+seeds = [0]
+variants = [{ name = "share_r_eq_t=0", overrides = { share_r_equals_t = 0.0 } },
+            { name = "share_r_eq_t=1", overrides = { share_r_equals_t = 1.0 } }]
+
+[[grid]]
+name = "cfg_form"
+methods = ["mp1"]
+tasks = ["door-open"]
+seeds = [0]
+variants = [{ name = "released" },
+            { name = "learned_null", overrides = { cfg_form = "learned_null" } }]
+"""
+MISSING = ("dp3", "button-press", 1)
+
 
 def fake_rate(*key) -> float:
     return (zlib.crc32(repr(key).encode()) % 5) / 4  # 0, 0.25, ..., 1 over 4 episodes
@@ -84,8 +134,6 @@ def write_run(results, job) -> None:
     (run / "summary.json").write_text(json.dumps(summary))
 
 
-
-
 def write_fake_runs(exp: Path, results: Path, keep: Callable = lambda job: True) -> None:
     """Write the records of every job of experiment file `exp` that `keep(job)` accepts (base
     runs before their re-evaluations)."""
@@ -98,3 +146,20 @@ def write_fake_runs(exp: Path, results: Path, keep: Callable = lambda job: True)
 def fake_runs():
     """Return write_fake_runs(experiment file, results root, keep=lambda job: True)."""
     return write_fake_runs
+
+
+@pytest.fixture(scope="session")
+def store(tmp_path_factory):
+    """Return (experiment file, results root, report folder) of a tiny store of fake runs:
+    two methods x two tasks x two seeds and every ablation group, one cell never run."""
+    tmp = tmp_path_factory.mktemp("report")
+    exp = tmp / "tiny.toml"
+    exp.write_text(EXPERIMENT)
+    results = tmp / "results"
+
+    def keep(job) -> bool:
+        key = (job.spec.method, job.spec.task, job.spec.seed)
+        return key != MISSING and job.spec.task != "adroit-pen"  # adroit-pen: never run
+
+    write_fake_runs(exp, results, keep)
+    return exp, results, tmp / "report"

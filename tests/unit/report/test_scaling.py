@@ -14,20 +14,6 @@ from mp1bench.report.scaling import budget_table, curves, eval_points, reach_tab
 from mp1bench.train import Trainer
 from mp1bench.train.trainer import Preempted
 
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 4
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 2
-eval_episodes = 2
-ckpt_every = 1
-warmup_steps = 2
-num_threads = 1
-"""
 EXPERIMENT = """
 profile = "{profile}"
 reference = "hand_mlp"
@@ -42,12 +28,11 @@ overrides = {{ eval_epochs = [0, 1, 3] }}
 
 
 @pytest.fixture
-def experiment(plugin_entry_points, tmp_path, monkeypatch):
+def experiment(plugin_entry_points, tmp_path, monkeypatch, fake_profile):
     plugin_entry_points("mp1bench.policies", "fake_mlp", "mp1bench_fake:FakeMLPPolicy")
     plugin_entry_points("mp1bench.policies", "hand_mlp", "mp1bench_fake.hand:HandMLP")
     plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
-    prof = tmp_path / "fake.toml"
-    prof.write_text(PROFILE)
+    prof = fake_profile(epochs=4, eval_every=2)
     exp = tmp_path / "scal.toml"
     exp.write_text(EXPERIMENT.format(profile=prof))
     root, data = tmp_path / "results", tmp_path / "data"

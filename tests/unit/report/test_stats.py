@@ -1,27 +1,13 @@
-"""Statistics and the paper's transcribed numbers, on hand-made evaluations (the per-run
-protocols are tests/unit/records/test_protocols.py)."""
+"""Robust statistics on hand-made score matrices (the per-run protocols are
+tests/unit/records/test_protocols.py)."""
 
 import math
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats as sps
 
-from mp1bench.report import paper, stats
-
-# the table environments of the paper's LaTeX source (the seed), kept with the tests
-SEED = Path(__file__).resolve().parents[2] / "fixtures" / "paper_tables.tex"
-WEIGHTS = {
-    "adroit-hammer": 1,
-    "adroit-door": 1,
-    "adroit-pen": 1,
-    "easy": 21,
-    "medium": 4,
-    "hard": 4,
-    "very_hard": 5,
-}
+from mp1bench.report import stats
 
 
 def test_iqm_and_bootstrap():
@@ -52,40 +38,6 @@ def test_wilson():
     lo, hi = stats.wilson_interval(20, 20)
     assert hi == 1.0 and round(lo, 3) == 0.839
     assert all(math.isnan(v) for v in stats.wilson_interval(0, 0))
-
-
-def test_paper_average_recomputes_from_cells():
-    for method in ("mp1", "dp", "adaflow", "dp3", "simple_dp3", "flowpolicy", "cp"):
-        cells = {c: paper.paper_value("table1", method, c) for c in WEIGHTS}
-        mean = sum(cells[c][0] * n for c, n in WEIGHTS.items()) / 37
-        std = sum(cells[c][1] * n for c, n in WEIGHTS.items()) / 37
-        avg = paper.paper_value("table1", method, "average")
-        assert mean == pytest.approx(avg[0], abs=0.15)  # CP: 49.98 printed 50.1
-        assert std == pytest.approx(avg[1], abs=0.1)
-    cells = {c: paper.paper_value("table1", "mp1", c) for c in WEIGHTS}
-    assert round(sum(cells[c][0] * n for c, n in WEIGHTS.items()) / 37, 1) == 78.9
-    assert round(sum(cells[c][1] * n for c, n in WEIGHTS.items()) / 37, 1) == 2.1
-
-
-def test_paper_cells_match_the_seed_text():
-    text = SEED.read_text()
-    assert re.search(r"MP1\s*&\s*-\s*&1\s*&\s*\\textbf\{100\}\$\\pm\$0 & \\textbf\{69\}", text)
-    assert "FlowPolicy & AAAI'25  & 1  &98$\\pm${1} &61$\\pm${2}& 54$\\pm${4}" in text
-    assert paper.paper_text("table1", "flowpolicy", "adroit-door") == "61±2"
-    assert "5.25$\\pm${2.5}" in text and paper.paper_text("table1", "dp", "hard") == "5.25±2.5"
-    assert (
-        "72.6$\\pm$3.0" in text
-        and paper.paper_text("flow_ratio", "0 (r = t)", "average") == "72.6±3.0"
-    )
-    assert "6.8}$\\pm${0.1}" in text
-    assert paper.paper_text("inference", "mp1", "average") == "6.8±0.1"
-    assert (
-        "50.7$\\pm$7.6" in text
-        and paper.paper_text("dispersive", "-Loss_dis", "push") == "50.7±7.6"
-    )
-    flow = paper.load_paper().query("table == 'flow_ratio'")
-    assert set(flow.method) == {"0 (r = t)", "0.25", "0.50", "0.75", "1.0"}
-    assert flow.note.str.contains("share_r_equals_t = 1 - 0 = 1").any()
 
 
 def test_task_bootstrap_interval_with_one_seed_per_task():

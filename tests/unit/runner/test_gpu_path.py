@@ -117,23 +117,3 @@ def test_the_sbatch_file_of_a_paper_sweep_asks_for_a_gpu(tmp_path, monkeypatch, 
     assert "#SBATCH --gpus-per-node=1" in text
     assert "#SBATCH --time=600" in text
     assert "--array" not in text  # one job, the run alone: its 4 variants are evaluated in it
-
-
-def test_local_workers_are_spread_over_the_visible_gpus(monkeypatch):
-    import queue
-
-    from mp1bench.runner import gpus
-
-    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "4,6")
-    assert gpus.visible_gpus() == ["4", "6"]
-    assert gpus.deal(3, gpus.visible_gpus()) == ["4", "6", "4"]
-    assert gpus.deal(2, []) == [None, None]
-    monkeypatch.delenv("CUDA_VISIBLE_DEVICES")
-    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
-    assert gpus.visible_gpus() == ["0", "1"]
-    slots = queue.Queue()
-    slots.put("1")
-    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")  # restored after the test
-    gpus.pin_worker(slots)  # what each pool worker runs first
-    assert os.environ["CUDA_VISIBLE_DEVICES"] == "1"

@@ -15,20 +15,6 @@ from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
-PROFILE = """
-description = "fake"
-deviations = ["fake suite"]
-[train]
-epochs = 4
-batch_size = 16
-n_demos = 2
-num_points = 16
-eval_every = 2
-eval_episodes = 2
-ckpt_every = 3
-warmup_steps = 2
-num_threads = 1
-"""
 TIMING = (
     "eval_s",
     "wall_s",
@@ -44,11 +30,10 @@ class Killed(BaseException):
 
 
 @pytest.fixture
-def spec(plugin_entry_points, tmp_path):
+def spec(plugin_entry_points, tmp_path, fake_profile):
     plugin_entry_points("mp1bench.policies", "fake_mlp", "mp1bench_fake:FakeMLPPolicy")
     plugin_entry_points("mp1bench.tasks", "fake", "mp1bench_fake:SUITE")
-    prof = tmp_path / "fake.toml"
-    prof.write_text(PROFILE)
+    prof = fake_profile(epochs=4, eval_every=2, ckpt_every=3)
     return resolve("fake_mlp", "fake-reach", 0, str(prof))[0]
 
 

@@ -1,0 +1,37 @@
+"""Figures are drawn at one size with no machine metadata, curves beside a sweep are drawn,
+and the paired-difference panels accept a comparison without an interval."""
+
+import math
+import struct
+
+import pandas as pd
+from PIL import Image
+
+from mp1bench.report import plots
+
+SIZE = (int(plots.FIGSIZE[0] * plots.DPI), int(plots.FIGSIZE[1] * plots.DPI))
+
+
+def _size(path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_a_sweep_with_curves_beside_is_drawn_at_the_house_size(tmp_path):
+    sweep = pd.DataFrame({"method": ["MP1"] * 2, "x": [0.0, 1.0], "mean": [50.0, 40.0],
+                          "std": [float("nan"), 5.0]})  # fmt: skip
+    beside = {"paper": pd.DataFrame({"x": [0.0, 1.0], "mean": [72.6, 2.4]}), "empty": sweep[:0]}
+    path = plots.sweep_plot(sweep, "share", "title", tmp_path / "s.png", "sub", beside=beside)
+    assert _size(path) == SIZE
+    with Image.open(path) as img:
+        assert "Software" not in img.info  # nothing of the machine that drew it
+
+
+def test_paired_differences_with_and_without_an_interval(tmp_path):
+    panels = [
+        ("on − off", ["a", "b", "c"], [1.0, -2.0, 5.0], 1.3, -1.0, 4.0),
+        ("ends", ["a"], [3.0], 3.0, math.nan, math.nan),
+    ]
+    path = plots.paired_differences(panels, "title", tmp_path / "p.png", "sub")
+    assert _size(path) == SIZE

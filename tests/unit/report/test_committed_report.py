@@ -13,17 +13,23 @@ from mp1bench.report import build_report
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def committed_records() -> list[Path]:
-    """Return every committed file under results/records (git's index; every file on disk
-    outside a git checkout): what a fresh clone has, not what a running campaign added."""
+def copy_committed_records(results: Path) -> None:
+    """Write every committed file under results/records into `results/records` as git's index
+    holds it (outside a git checkout: as on disk): what a fresh clone has, neither what a
+    running campaign added nor what it rewrote since."""
     try:
-        out = subprocess.run(
-            ["git", "ls-files", "results/records"],
-            cwd=ROOT, capture_output=True, text=True, check=True,
+        listed = subprocess.run(
+            ["git", "ls-files", "-z", "results/records"],
+            cwd=ROOT, capture_output=True, check=True,
         ).stdout  # fmt: skip
+        assert results.name == "results"  # checkout-index writes <prefix>results/records/...
+        prefix = f"{results.parent}/"
+        subprocess.run(
+            ["git", "checkout-index", f"--prefix={prefix}", "--stdin", "-z"],
+            cwd=ROOT, input=listed, capture_output=True, check=True,
+        )  # fmt: skip
     except (OSError, subprocess.CalledProcessError):
-        return sorted(p for p in (ROOT / "results" / "records").rglob("*") if p.is_file())
-    return [ROOT / line for line in out.splitlines() if line.strip()]
+        shutil.copytree(ROOT / "results" / "records", results / "records", dirs_exist_ok=True)
 
 
 REPORTS = [  # (experiment, committed folder, build arguments)
@@ -42,10 +48,7 @@ def test_committed_tables_are_rebuilt_from_the_committed_records(
         pytest.skip(f"no committed {folder} report")
     results = tmp_path / "results"
     shutil.copytree(ROOT / "results" / "latency", results / "latency")
-    for path in committed_records():
-        dst = results / path.relative_to(ROOT / "results")
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(path, dst)
+    copy_committed_records(results)
     out = tmp_path / "report"
     build_report(experiment, results, out, **kwargs)
     committed = sorted((committed_dir / "tables").glob("*.[mc][ds]*"))

@@ -378,6 +378,80 @@ def _nfe_words(nfe: pd.DataFrame) -> str:
     return "; ".join(parts)
 
 
+@dataclass(frozen=True)
+class Section:
+    """One table of the report: its file name, layout, title, caption text, the cells its
+    provenance counts, and a sentence shown under it."""
+
+    name: str
+    table: pd.DataFrame
+    title: str
+    caption: str
+    cells: pd.DataFrame
+    after: str = ""
+
+
+def sections(
+    df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison], reference: str | None
+) -> list[Section]:
+    """Return the report's tables, those of groups the experiment lacks left out."""
+    has = set(df.group)
+    out = [
+        Section(
+            "comparisons",
+            comparison_table(comps),
+            "Paired comparisons: X − Y per task, averaged over the tasks both have",
+            "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
+            "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
+            "on a task (ties one half), averaged over tasks",
+            df.iloc[:0],  # its caption counts every cell of the experiment
+        )
+    ]
+    defs = {t.name: t for t in TABLES}
+    ends = [c for c in comps if c.kind == "flow_ends"]
+    for name in (g for g in GROUP_TABLES if g in has):
+        t = defs[name]
+        after = flow_reading(ends[0]) if name == "flow_ratio" and ends else ""
+        out.append(
+            Section(name, t.build(df, tasks), t.title, t.caption, df[df.group == name], after)
+        )
+    for group, x, y in (("dispersive", "on", "off"), ("cfg_form", "learned_null", "released")):
+        if group in has:
+            out.append(
+                Section(
+                    f"{group}_per_task",
+                    per_task_difference(tasks, group, x, y),
+                    f"{defs[group].title.split(' (')[0]}: per-task difference",
+                    "seed means; the paper's difference is of its two printed rows",
+                    df[df.group == group],
+                )
+            )
+    if "demos" in has:
+        out.append(
+            Section(
+                "demos",
+                demos_table(tasks),
+                "Ablation: number of demos (success %)",
+                "the paper's figure prints no numbers in its source (an empty \\includegraphics); "
+                f"its text: success rises with the number of demos, and {label(reference)} beats "
+                "the other method, most with few demos",
+                df[df.group == "demos"],
+            )
+        )
+    nfe = bp.nfe_table(tasks)
+    if len(nfe):
+        out.append(
+            Section(
+                "nfe_ddim",
+                nfe,
+                "Success (%) vs NFE / DDIM steps: re-evaluations of the Table 1 weights",
+                "mean over tasks of one re-evaluation of each run's final weights",
+                df[df.group.isin(["nfe", "ddim_steps"])],
+            )
+        )
+    return out
+
+
 def build_ablations_report(
     exp: dict[str, Any],
     experiment: str,
@@ -395,84 +469,25 @@ def build_ablations_report(
     tdir.mkdir(parents=True, exist_ok=True)
     tasks.to_csv(tdir / "cells.csv", index=False)
     comps = comparisons(df, reference)
-    prov = tb.caption_of("", agg.provenance(df))
-    lines = [
-        f"# Report: {exp['name']}",
-        "",
-        tb.caption_of(f"Experiment {exp['name']}", agg.provenance(df)),
-        "",
-    ]
+    prov = agg.provenance(df)
+    lines = [f"# Report: {exp['name']}", "", tb.caption_of(f"Experiment {exp['name']}", prov), ""]
     summary = summary_lines(df, tasks, comps)
-    lines += summary + [f"- note: {n}" for n in exp.get("notes", [])] + [""]
-    (tdir / "summary.md").write_text("\n".join(summary[2:]).strip() + "\n")
-    made: list[tuple[str, pd.DataFrame, str, pd.DataFrame, str]] = [
-        (
-            "comparisons",
-            comparison_table(comps),
-            "Paired comparisons: X − Y per task, averaged over the tasks both have",
-            "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
-            "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
-            "on a task (ties one half), averaged over tasks",
-            df,
-            "",
-        ),
-    ]
-    defs = {t.name: t for t in TABLES}
-    for name in GROUP_TABLES:
-        if (df.group == name).any():
-            t = defs[name]
-            made.append((name, t.build(df, tasks), t.title, t.caption, df[df.group == name]))
-            ends = [c for c in comps if c.kind == "flow_ends"]
-            made[-1] += (flow_reading(ends[0]) if name == "flow_ratio" and ends else "",)
-    for group, x, y in (("dispersive", "on", "off"), ("cfg_form", "learned_null", "released")):
-        if (df.group == group).any():
-            made.append(
-                (
-                    f"{group}_per_task",
-                    per_task_difference(tasks, group, x, y),
-                    f"{defs[group].title.split(' (')[0]}: per-task difference",
-                    "seed means; the paper's difference is of its two printed rows",
-                    df[df.group == group],
-                    "",
-                )
-            )
-    if (df.group == "demos").any():
-        made.append(
-            (
-                "demos",
-                demos_table(tasks),
-                "Ablation: number of demos (success %)",
-                "the paper's figure prints no numbers in its source (an empty "
-                "\\includegraphics); its text: success rises with the number of demos, "
-                f"and {label(reference)} beats the other method, most with few demos",
-                df[df.group == "demos"],
-                "",
-            )
-        )
-    nfe = bp.nfe_table(tasks)
-    if len(nfe):
-        made.append(
-            (
-                "nfe_ddim",
-                nfe,
-                "Success (%) vs NFE / DDIM steps: re-evaluations of the Table 1 weights",
-                "mean over tasks of one re-evaluation of each run's final weights",
-                df[df.group.isin(["nfe", "ddim_steps"])],
-                "",
-            )
-        )
-    lines += ["## Tables", ""]
-    for name, table, title, extra, cells, after in made:
-        if len(cells) and (cells.state == "missing").all() and name != "comparisons":
-            lines += [f"### {title}", "", f"No run of it is done yet ({len(cells)} cells).", ""]
+    lines += summary + [f"- note: {n}" for n in exp.get("notes", [])] + ["", "## Tables", ""]
+    (tdir / "summary.md").write_text("\n".join(summary[2:]).strip() + "\n")  # for the README
+    for sec in sections(df, tasks, comps, reference):
+        if len(sec.cells) and (sec.cells.state == "missing").all():
+            n = len(sec.cells)
+            lines += [f"### {sec.title}", "", f"No run of it is done yet ({n} cells).", ""]
             continue
-        caption = tb.caption_of(title, agg.provenance(cells), extra)
-        tb.write_table(table, name, caption, tdir)
-        lines += [f"### {title}", "", tb.to_markdown(table, caption)]
-        lines += [after, ""] if after else []
-        lines += [f"Files: `tables/{name}.md`, `tables/{name}.tex`, `tables/{name}.csv`", ""]
+        cells_prov = agg.provenance(sec.cells) if len(sec.cells) else prov
+        caption = tb.caption_of(sec.title, cells_prov, sec.caption)
+        tb.write_table(sec.table, sec.name, caption, tdir)
+        lines += [f"### {sec.title}", "", tb.to_markdown(sec.table, caption)]
+        lines += [sec.after, ""] if sec.after else []
+        files = ", ".join(f"`tables/{sec.name}.{ext}`" for ext in ("md", "tex", "csv"))
+        lines += [f"Files: {files}", ""]
     figures = {
-        "paired differences": _paired_figure(comps, prov, fdir),
+        "paired differences": _paired_figure(comps, tb.caption_of("", prov), fdir),
         "flow ratio": _flow_figure(df, tasks, fdir),
         "success vs demos": success_vs_demos(df, tasks, fdir),
         "success vs NFE / DDIM steps": success_vs_nfe(df, tasks, fdir),

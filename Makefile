@@ -14,7 +14,7 @@ GPUS ?=
 DRY_RUN ?=
 SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run)
 
-.PHONY: venv test test-fast lint demo bench bench-run-cost gpu-check clean table1 ablations curves scaling scaling-sweep
+.PHONY: venv test test-fast lint demo bench bench-run-cost gpu-check clean table1 ablations ablations-sweep curves scaling scaling-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -57,6 +57,13 @@ scaling: $(STAMP)
 scaling-sweep: $(STAMP)
 	PYTHON=$(PY) scripts/scaling.sh cpu
 	$(VENV)/bin/mp1bench report scaling --profile cpu --out results/scaling_cpu
+
+# The ablations' training runs in the order that settles the paper's claims soonest (dispersive
+# loss, flow ratio, CFG form, demos; scripts/ablations.sh, start it twice for two workers), then
+# the report; `make ablations` runs the same sweep in the grid's order.
+ablations-sweep: $(STAMP)
+	PYTHON=$(PY) scripts/ablations.sh $(PROFILE) "$(or $(SEEDS),0 1 2)"
+	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) $(SEED_ARGS) --out results/ablations_$(PROFILE)
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

@@ -17,6 +17,7 @@ from mp1bench.config import (
     apply_overrides,
     check_keys,
     check_type,
+    did_you_mean,
     load_named_toml,
 )
 from mp1bench.errors import UserError
@@ -166,8 +167,9 @@ def expand(
     methods: list[str] | None = None,
     seeds: list[int] | None = None,
     profile: str | None = None,
+    groups: list[str] | None = None,
 ) -> Expansion:
-    """Return the jobs of experiment `name`, filtered by tasks, methods and seeds.
+    """Return the jobs of experiment `name`, filtered by tasks, methods, seeds and groups.
 
     Tasks that no installed suite provides are listed in `missing_tasks`, not run. Raises
     UserError for an unknown experiment, method, profile, key or value.
@@ -177,8 +179,14 @@ def expand(
     out = Expansion(name=exp["name"], profile=prof)
     registry.refresh()  # an experiment may name a suite installed since the last lookup
     known_tasks = {t for s in registry.all_suites().values() for t in s.task_names()}
+    names = [g.get("name", "main") for g in exp.get("grid", [])]
+    for g in groups or []:
+        if g not in names:
+            raise UserError(did_you_mean(f"group of experiment {out.name}", g, names))
     for group in exp.get("grid", []):
         gname = group.get("name", "main")
+        if groups and gname not in groups:
+            continue
         variants = group.get("variants", [{"name": "default"}])
         for method, task, seed, variant in itertools.product(
             group["methods"], _task_list(group["tasks"]), group["seeds"], variants
@@ -201,7 +209,7 @@ def expand(
                 _check_runtime(method, runtime, f"experiment {out.name} grid {gname!r}")
             vname, v_over = variant.get("name", "default"), dict(variant.get("overrides", {}))
             out.jobs.append(Job(spec, gname, vname, runtime, v_over, values))
-    out.missing = _missing_cells(exp, out, methods, seeds, tasks)
+    out.missing = _missing_cells(exp, out, methods, seeds, tasks, groups)
     return out
 
 
@@ -211,10 +219,13 @@ def _missing_cells(
     methods: list[str] | None,
     seeds: list[int] | None,
     tasks: list[str] | None,
+    groups: list[str] | None = None,
 ) -> list[MissingCell]:
     """Return the cells of `out.missing_tasks`, group by group, task by task (filtered alike)."""
     cells = []
     for group in exp.get("grid", []):
+        if groups and group.get("name", "main") not in groups:
+            continue
         names = [t.split(":")[-1] for t in _task_list(group["tasks"])]
         for task in (t for t in names if t in out.missing_tasks and (not tasks or t in tasks)):
             for variant in group.get("variants", [{"name": "default"}]):

@@ -22,9 +22,10 @@ def _expansion(args: argparse.Namespace):
     for method in methods or []:
         registry.get_policy_class(method)  # an unknown name fails here, with the closest one
     tasks = [registry.find_task(t)[1].name for t in split(args.tasks)] or None
-    exp = expand(args.experiment, tasks, methods, seeds, args.profile)
-    if not exp.jobs and (tasks or methods or seeds):
-        given = {"tasks": tasks, "methods": methods, "seeds": seeds}
+    groups = split(args.groups) or None
+    exp = expand(args.experiment, tasks, methods, seeds, args.profile, groups)
+    if not exp.jobs and (tasks or methods or seeds or groups):
+        given = {"groups": groups, "tasks": tasks, "methods": methods, "seeds": seeds}
         shown = "; ".join(f"--{k} {' '.join(map(str, v))}" for k, v in given.items() if v)
         raise UserError(f"no run of experiment {exp.name} matches {shown}")
     if exp.missing_tasks:
@@ -184,6 +185,7 @@ def add_sweep_and_status(sub: Any) -> None:
         p.add_argument("--tasks", nargs="+", help="only these tasks (a b or a,b)")
         p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
         p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
+        p.add_argument("--groups", nargs="+", help="only these grid groups (a b or a,b)")
         p.add_argument("--profile", help="override the experiment's profile")
         add_roots(p)
         p.set_defaults(func=func)

@@ -128,3 +128,14 @@ def test_every_builtin_experiment_expands():
 def test_unknown_experiment():
     with pytest.raises(UserError, match="unknown experiment"):
         expand("tabel1")
+
+
+def test_a_group_filter_keeps_only_its_groups_and_names_the_closest_of_an_unknown_one(capsys):
+    jobs = expand("ablations", seeds=[0], profile="cpu", groups=["dispersive", "cfg_form"]).jobs
+    assert {j.group for j in jobs} == {"dispersive", "cfg_form"} and len(jobs) == 40
+    with pytest.raises(UserError, match="Did you mean 'flow_ratio'"):
+        expand("ablations", groups=["flow_ratios"])
+    assert main(["status", "ablations", "--profile", "cpu", "--seeds", "0", "--groups",
+                 "dispersive"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "dispersive" in out and "flow_ratio" not in out

@@ -62,8 +62,12 @@ scaling-sweep: $(STAMP)
 # loss, flow ratio, CFG form, demos; scripts/ablations.sh, start it twice for two workers), then
 # the report; `make ablations` runs the same sweep in the grid's order.
 ablations-sweep: $(STAMP)
+ifdef DRY_RUN
+	$(VENV)/bin/mp1bench sweep ablations --profile $(PROFILE) $(SWEEP_ARGS)
+else
 	PYTHON=$(PY) scripts/ablations.sh $(PROFILE) "$(or $(SEEDS),0 1 2)"
 	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) $(SEED_ARGS) --out results/ablations_$(PROFILE)
+endif
 
 bench: $(STAMP)
 	$(PY) benchmarks/train_step.py

@@ -28,7 +28,7 @@ for seed in $SEEDS; do
       echo "== $(date -u +%FT%TZ) $group $method $task s$seed"
       "$PY" -m mp1bench sweep ablations --profile "$PROFILE" --groups "$group" \
         --methods "$method" --tasks "$task" --seeds "$seed" --jobs 1 \
-        || echo "== $group $method $task s$seed: sweep exited $?"
+        || { rc=$?; echo "== $group $method $task s$seed: sweep exited $rc"; [ "$rc" = 3 ] && exit 3; }
     done; done
   done
 done

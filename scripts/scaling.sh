@@ -18,7 +18,8 @@ phase() {  # methods tasks seeds
   for seed in $3; do for task in $2; do for method in $1; do
     echo "== $(date -u +%FT%TZ) $method $task s$seed"
     "$PY" -m mp1bench sweep scaling --profile "$PROFILE" --methods "$method" --tasks "$task" \
-      --seeds "$seed" --jobs 1 || echo "== $method $task s$seed: sweep exited $?"
+      --seeds "$seed" --jobs 1 \
+      || { rc=$?; echo "== $method $task s$seed: sweep exited $rc"; [ "$rc" = 3 ] && exit 3; }
   done; done; done
 }
 phase "mp1 dp3" "$CURVES" 0

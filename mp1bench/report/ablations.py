@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import scipy.stats as sps
 
 from mp1bench.report import aggregate as agg
 from mp1bench.report import beside_paper as bp
@@ -23,18 +24,21 @@ from mp1bench.report.figure_defs import success_vs_demos, success_vs_nfe
 from mp1bench.report.table_defs import DISPERSIVE_ROWS, TABLES, label
 
 GROUP_TABLES = ("dispersive", "flow_ratio", "cfg_form")  # table_defs' ablation layouts
-SHARE = "share_r_eq_t"  # the flow_ratio group's variant prefix
+MIN_TASKS = 3  # fewer tasks: no interval, and no verdict
+STEP_GROUPS = (("nfe", "NFE"), ("ddim_steps", "DDIM steps"))  # inference-only sweeps
 
 
 @dataclass(frozen=True)
 class Comparison:
     """Runs of X against runs of Y on the tasks both have: per-task differences of seed means
-    (points), their mean with a task-bootstrap 95% interval, and P(X > Y) with its interval."""
+    (points), their mean with a Student-t 95% interval over tasks, on how many tasks X is
+    higher, and P(X > Y) with its bootstrap interval."""
 
-    kind: str  # dispersive, flow_ends, cfg_form, demos_gap (reference - other), demos_trend
+    kind: str  # dispersive, flow_ends, cfg_form, demos_gap, demos_trend, steps
     name: str
     claim: str  # what the paper says of it ("" when it says nothing)
     sign: int  # +1: the paper says X > Y, -1: X < Y, 0: no claim
+    paper_diff: float | None = None  # the paper's own mean difference, where it prints one
     tasks: tuple[str, ...] = ()
     diffs: tuple[float, ...] = ()
     mean: float = math.nan
@@ -47,43 +51,65 @@ class Comparison:
     def interval(self) -> bool:
         return not math.isnan(self.lo)
 
+    @property
+    def higher(self) -> str:
+        """Return "k / m": on how many tasks X is higher than Y, and on how many lower."""
+        return f"{sum(d > 0 for d in self.diffs)} / {sum(d < 0 for d in self.diffs)}"
+
     def verdict(self) -> str:
-        """Return what the runs say of the paper's claim (the interval against 0)."""
-        if not self.tasks:
+        """Return what the runs say of the paper's claim: the interval against 0 (its
+        direction), and whether the paper's own difference lies inside it."""
+        n = len(self.tasks)
+        if not n:
             return "no runs yet"
         if not self.interval:
-            return f"cannot settle ({len(self.tasks)} tasks: too few for an interval)"
-        if self.lo > 0 or self.hi < 0:
-            side = 1 if self.lo > 0 else -1
-            if not self.sign:
-                return "a difference (the paper makes no claim)"
-            return "supports" if side == self.sign else "contradicts"
-        return "cannot settle (the interval includes 0)"
+            return f"cannot settle ({n} task{'s' * (n != 1)}: too few for an interval)"
+        if self.lo <= 0 <= self.hi:
+            return "cannot settle (the interval includes 0)"
+        side = 1 if self.lo > 0 else -1
+        if self.kind == "flow_ends":
+            return "the code's reading" if side > 0 else "the text's reading"
+        if not self.sign:
+            return f"X − Y {'>' if side > 0 else '<'} 0 (the paper makes no claim)"
+        text = "supports its direction" if side == self.sign else "contradicts it"
+        if self.paper_diff is not None:
+            inside = self.lo <= self.paper_diff <= self.hi
+            text += f"; the paper's {self.paper_diff:+.1f} is {'in' if inside else 'out'}side"
+        return text
 
 
 def compare(
-    x: pd.DataFrame, y: pd.DataFrame, kind: str, name: str, claim: str = "", sign: int = 0
+    x: pd.DataFrame,
+    y: pd.DataFrame,
+    kind: str,
+    name: str,
+    claim: str = "",
+    sign: int = 0,
+    paper_diff: float | None = None,
 ) -> Comparison:
     """Return the Comparison of the done runs `x` against `y` (run cells of collect)."""
     x, y = x[x.state == "done"], y[y.state == "done"]
     common = sorted(set(x.task) & set(y.task))
     if not common:
-        return Comparison(kind, name, claim, sign)
-    mx = agg.score_matrix(x[x.task.isin(common)])
+        return Comparison(kind, name, claim, sign, paper_diff)
+    mx = agg.score_matrix(x[x.task.isin(common)])  # rows: the common tasks, sorted alike
     my = agg.score_matrix(y[y.task.isin(common)])
-    diffs = 100 * (np.nanmean(mx, axis=1) - np.nanmean(my, axis=1))
-    seeds = int(min(np.sum(~np.isnan(mx), axis=1).min(), np.sum(~np.isnan(my), axis=1).min()))
-    mean, lo, hi = float(diffs.mean()), math.nan, math.nan
-    poi = (float(np.mean([stats._poi_task(a, b) for a, b in zip(mx, my)])), math.nan, math.nan)
+    rows_x = [r[~np.isnan(r)] for r in mx]
+    rows_y = [r[~np.isnan(r)] for r in my]
+    diffs = 100 * np.array([a.mean() - b.mean() for a, b in zip(rows_x, rows_y)])
+    seeds = min(min(len(r) for r in rows_x), min(len(r) for r in rows_y))
+    n, mean, lo, hi = len(common), float(diffs.mean()), math.nan, math.nan
+    if n >= MIN_TASKS:  # t over tasks: a bootstrap of 5-10 tasks is too narrow
+        half = sps.t.ppf(0.975, n - 1) * diffs.std(ddof=1) / math.sqrt(n)
+        lo, hi = mean - half, mean + half
+    point = float(np.mean([stats._poi_task(a, b) for a, b in zip(rows_x, rows_y)]))
+    poi = (point, math.nan, math.nan)
     if seeds >= 2:
         poi = stats.probability_of_improvement(mx, my)
-    if len(common) >= agg.MIN_TASKS_TO_RESAMPLE:
-        _, lo, hi = stats.task_bootstrap_ci(diffs[:, None] / 100, stats.mean_score)
-        lo, hi = 100 * lo, 100 * hi
-        if seeds < 2:
-            poi = stats.task_bootstrap_poi(mx, my)
+    elif n >= agg.MIN_TASKS_TO_RESAMPLE:
+        poi = stats.task_bootstrap_poi(mx, my)
     found = (tuple(common), tuple(diffs), mean, lo, hi, poi, seeds)
-    return Comparison(kind, name, claim, sign, *found)
+    return Comparison(kind, name, claim, sign, paper_diff, *found)
 
 
 def _cells(df: pd.DataFrame, group: str, variant: str, method: str | None = None) -> pd.DataFrame:
@@ -91,78 +117,113 @@ def _cells(df: pd.DataFrame, group: str, variant: str, method: str | None = None
     return rows if method is None else rows[rows.method == method]
 
 
-def _shares(df: pd.DataFrame) -> list[str]:
-    """Return the flow_ratio variants ordered by their share of r = t rows."""
-    names = list(dict.fromkeys(df[df.group == "flow_ratio"].variant))
+def _ordered(df: pd.DataFrame, group: str) -> list[str]:
+    """Return a sweep group's variants ordered by the number after their '='."""
+    names = list(dict.fromkeys(df[df.group == group].variant))
     return sorted(names, key=lambda v: float(v.split("=")[-1]))
 
 
-def _demo_variants(df: pd.DataFrame) -> list[str]:
-    names = list(dict.fromkeys(df[df.group == "demos"].variant))
-    return sorted(names, key=lambda v: int(v.split("=")[-1]))
+def _methods(df: pd.DataFrame, group: str) -> list[str]:
+    return list(dict.fromkeys(df[df.group == group].method))
+
+
+def _named(name: str, method: str, methods: list[str]) -> str:
+    """Return `name`, prefixed with the method's label when the group has several methods."""
+    return name if len(methods) < 2 else f"{label(method)}, {name}"
+
+
+def _paper_mean_difference(table: str, x: str, y: str) -> float | None:
+    """Return the paper's mean over the tasks of table `table` of row x minus row y."""
+    rows = paper.load_paper()
+    rows = rows[(rows.table == table) & (rows.column != "average")]
+    a = rows[rows.method == x].set_index("column")["mean"]
+    b = rows[rows.method == y].set_index("column")["mean"]
+    both = a.index.intersection(b.index)
+    return float((a[both] - b[both]).mean()) if len(both) else None
+
+
+def flow_collapse() -> float:
+    """Return the paper's flow-ratio collapse: its average at ratio 0 minus at ratio 1."""
+    at = {
+        r: paper.paper_value("flow_ratio", paper.flow_ratio_label(r) or "", "average")
+        for r in (0.0, 1.0)
+    }
+    return at[0.0][0] - at[1.0][0] if at[0.0] and at[1.0] else math.nan
 
 
 def comparisons(df: pd.DataFrame, reference: str | None) -> list[Comparison]:
     """Return every paired comparison the experiment's groups allow, in the report's order."""
     out = []
-    if (df.group == "dispersive").any():
+    on, off = DISPERSIVE_ROWS["on"], DISPERSIVE_ROWS["off"]
+    gain = _paper_mean_difference("dispersive", on, off)
+    methods = _methods(df, "dispersive")
+    for m in methods:
         out.append(
             compare(
-                _cells(df, "dispersive", "on"),
-                _cells(df, "dispersive", "off"),
+                _cells(df, "dispersive", "on", m),
+                _cells(df, "dispersive", "off", m),
                 "dispersive",
-                "dispersive loss: on − off",
-                "improves all ten tasks, about 4–5 points on average",
+                _named("dispersive loss: on − off", m, methods),
+                f"improves all ten tasks, by {gain:+.1f} points on average",
+                +1,
+                gain,
+            )
+        )
+    shares, methods = _ordered(df, "flow_ratio"), _methods(df, "flow_ratio")
+    for m in methods if len(shares) >= 2 else []:
+        out.append(
+            compare(
+                _cells(df, "flow_ratio", shares[0], m),
+                _cells(df, "flow_ratio", shares[-1], m),
+                "flow_ends",
+                _named(f"flow ratio ends: {shares[0]} − {shares[-1]}", m, methods),
+                f"one end collapses, by {flow_collapse():.0f} points; which end depends on the "
+                "reading",
+            )
+        )
+    methods = _methods(df, "cfg_form")
+    for m in methods:
+        out.append(
+            compare(
+                _cells(df, "cfg_form", "learned_null", m),
+                _cells(df, "cfg_form", "released", m),
+                "cfg_form",
+                _named("CFG form: learned_null − released", m, methods),
+            )
+        )
+    demos, methods = _ordered(df, "demos"), _methods(df, "demos")
+    for other in (m for m in methods if reference in methods and m != reference):
+        for v in demos:
+            out.append(
+                compare(
+                    _cells(df, "demos", v, reference),
+                    _cells(df, "demos", v, other),
+                    "demos_gap",
+                    f"{v}: {label(reference)} − {label(other)}",
+                    f"{label(reference)} beats {label(other)}, most with few demos",
+                    +1,
+                )
+            )
+    for m in methods if len(demos) >= 2 else []:
+        out.append(
+            compare(
+                _cells(df, "demos", demos[-1], m),
+                _cells(df, "demos", demos[0], m),
+                "demos_trend",
+                f"{label(m)}: {demos[-1]} − {demos[0]}",
+                "success rises with the number of demos",
                 +1,
             )
         )
-    shares = _shares(df)
-    if len(shares) >= 2:
-        lo_end, hi_end = shares[0], shares[-1]
-        out.append(
-            compare(
-                _cells(df, "flow_ratio", lo_end),
-                _cells(df, "flow_ratio", hi_end),
-                "flow_ends",
-                f"flow ratio ends: {lo_end} − {hi_end}",
-                "one end collapses (average 72.6 against 2.4); which end depends on the reading",
-            )
-        )
-    if (df.group == "cfg_form").any():
-        out.append(
-            compare(
-                _cells(df, "cfg_form", "learned_null"),
-                _cells(df, "cfg_form", "released"),
-                "cfg_form",
-                "CFG form: learned_null − released",
-            )
-        )
-    demos = _demo_variants(df)
-    methods = list(dict.fromkeys(df[df.group == "demos"].method))
-    others = [m for m in methods if m != reference]
-    if reference in methods:
-        for other in others:
-            for v in demos:
-                out.append(
-                    compare(
-                        _cells(df, "demos", v, reference),
-                        _cells(df, "demos", v, other),
-                        "demos_gap",
-                        f"{v}: {label(reference)} − {label(other)}",
-                        f"{label(reference)} beats {label(other)}, most with few demos",
-                        +1,
-                    )
-                )
-    if len(demos) >= 2:
-        for m in methods:
+    for group, _what in STEP_GROUPS:
+        steps = _ordered(df, group)
+        for m in _methods(df, group) if len(steps) >= 2 else []:
             out.append(
                 compare(
-                    _cells(df, "demos", demos[-1], m),
-                    _cells(df, "demos", demos[0], m),
-                    "demos_trend",
-                    f"{label(m)}: {demos[-1]} − {demos[0]}",
-                    "success rises with the number of demos",
-                    +1,
+                    _cells(df, group, steps[-1], m),
+                    _cells(df, group, steps[0], m),
+                    "steps",
+                    f"{label(m)}: {steps[-1]} − {steps[0]}",
                 )
             )
     return out
@@ -188,6 +249,7 @@ def comparison_table(comps: list[Comparison]) -> pd.DataFrame:
             {
                 "Comparison (X − Y)": c.name,
                 "Tasks": len(c.tasks),
+                "Tasks X higher / lower": c.higher if c.tasks else "—",
                 "Mean difference, points [95% CI]": _pm(c),
                 "P(X > Y)": _poi_text(c),
                 "The paper says": c.claim or "—",
@@ -198,6 +260,7 @@ def comparison_table(comps: list[Comparison]) -> pd.DataFrame:
         columns=[
             "Comparison (X − Y)",
             "Tasks",
+            "Tasks X higher / lower",
             "Mean difference, points [95% CI]",
             "P(X > Y)",
             "The paper says",
@@ -253,21 +316,31 @@ def demos_table(tasks: pd.DataFrame) -> pd.DataFrame:
 def flow_reading(c: Comparison) -> str:
     """Return the sentence on which reading of the paper's flow ratio the measured ends
     support (`c`: the lower share end minus the higher)."""
+    collapse = flow_collapse()
     head = (
-        "The paper's flow-ratio table collapses at one end. Read as the code reads it "
-        "(ratio = share of r = t) the collapse is at share 1, all rows r = t; read as the "
-        "text says (ratio = share of r ≠ t), at share 0."
+        f"The paper's flow-ratio table collapses at one end, by {collapse:.0f} points. Read as "
+        "the code reads it (ratio = share of r = t) the collapse is at share 1, all rows "
+        "r = t; read as the text says (ratio = share of r ≠ t), at share 0."
     )
     if not c.tasks:
         return f"{head} No run at both ends yet."
-    if not c.interval or (c.lo <= 0 <= c.hi):
+    ours = f"Ours: {c.name} = {_pm(c)} points over {len(c.tasks)} tasks"
+    if not c.interval:
+        return f"{head} {ours}, too few for an interval: this cannot tell the readings apart."
+    if c.lo <= 0 <= c.hi:
         return (
-            f"{head} Ours: {c.name} = {_pm(c)} points over {len(c.tasks)} tasks, an interval "
-            f"that includes 0: {_seed_words(c)} cannot tell the readings apart."
+            f"{head} {ours}, an interval that includes 0: {_seed_words(c)} cannot tell the "
+            "readings apart."
         )
     which = "the code's reading (ratio = share)" if c.lo > 0 else "the text's reading"
     end = "share 1" if c.lo > 0 else "share 0"
-    return f"{head} Ours is lower at {end} ({c.name} = {_pm(c)} points): {which}."
+    size = abs(c.lo if c.lo > 0 else c.hi)  # the interval's end nearer 0
+    like = (
+        "a collapse like the paper's"
+        if size >= collapse / 2
+        else f"lower, but no collapse like the paper's {collapse:.0f} points"
+    )
+    return f"{head} {ours}: lower at {end}, the direction of {which}; {like}."
 
 
 def _seed_words(c: Comparison) -> str:
@@ -334,13 +407,14 @@ def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
         "variant is the plain training run, shared with Table 1.",
     ]
     for c in comps:
-        if c.kind in ("dispersive", "cfg_form", "demos_trend") and not c.tasks:
+        if c.kind in ("dispersive", "cfg_form", "demos_trend", "steps") and not c.tasks:
             lines.append(f"- {c.name}: no task has runs of both yet.")
-        elif c.kind in ("dispersive", "cfg_form", "demos_trend"):
+        elif c.kind in ("dispersive", "cfg_form", "demos_trend", "steps"):
             what = c.claim or "no such ablation"
             lines.append(
-                f"- {c.name}: {_pm(c)} points over {len(c.tasks)} tasks, P(X > Y) "
-                f"{_poi_text(c)}. The paper: {what}. Verdict: {c.verdict()}."
+                f"- {c.name}: {_pm(c)} points over {len(c.tasks)} tasks (X higher / lower on "
+                f"{c.higher}), P(X > Y) {_poi_text(c)}. The paper: {what}. "
+                f"Verdict: {c.verdict()}."
             )
         elif c.kind == "flow_ends":
             lines.append(f"- Flow ratio: {flow_reading(c)}")
@@ -351,31 +425,18 @@ def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
             f"- Demos, {gaps[0].name.split(': ')[1]} at each number of demos: {text} points. "
             f"The paper: {gaps[0].claim}. Verdicts: {', '.join(c.verdict() for c in gaps)}."
         )
-    nfe = bp.nfe_table(tasks)
-    if len(nfe):
-        words = _nfe_words(nfe)
-        lines.append(f"- NFE / DDIM steps (re-evaluations of the final weights): {words}.")
     if not comps:
         lines.append("- No ablation group has runs yet.")
     lines += [
         f"- How sure: {'one seed' if len(seeds) <= 1 else f'{len(seeds)} seeds'}, "
-        f"{', '.join(map(str, eps)) or '-'} episodes per evaluation. A 95% interval over the "
-        "5 to 10 tasks that includes 0 leaves the ablation unsettled here, and the verdict says "
-        "so rather than read the sign of a mean.",
+        f"{', '.join(map(str, eps)) or '-'} episodes per evaluation. Intervals are Student-t "
+        "95% over the tasks (a bootstrap of 5 to 10 tasks is too narrow); one that includes 0 "
+        "leaves the ablation unsettled here, and the verdict says so rather than read the sign "
+        "of a mean. A verdict judges a claim's direction; whether the paper's own difference "
+        "lies inside the interval is said beside it.",
         "",
     ]
     return lines
-
-
-def _nfe_words(nfe: pd.DataFrame) -> str:
-    steps = [c for c in nfe.columns if c != "Method"]
-    parts = []
-    for _, r in nfe.iterrows():
-        vals = [(s, str(r[s]).split(" [")[0]) for s in steps if r[s] != "—"]
-        if vals:
-            (s0, v0), (s1, v1) = vals[0], vals[-1]
-            parts.append(f"{r['Method']} {v0} at {s0} and {v1} at {s1}")
-    return "; ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -401,9 +462,11 @@ def sections(
             "comparisons",
             comparison_table(comps),
             "Paired comparisons: X − Y per task, averaged over the tasks both have",
-            "95% percentile interval of the mean difference over 2000 resamplings of the tasks "
-            "(none under 5 tasks); P(X > Y) is the probability that a run of X beats one of Y "
-            "on a task (ties one half), averaged over tasks",
+            "Student-t 95% interval of the mean of the per-task differences (none under "
+            f"{MIN_TASKS} tasks); P(X > Y) is the probability that a run of X beats one of Y on "
+            "a task (ties one half), averaged over tasks, its interval from 2000 resamplings of "
+            "the seeds within tasks (two seeds or more) or of the tasks (one seed, 5 tasks or "
+            "more)",
             df.iloc[:0],  # its caption counts every cell of the experiment
         )
     ]
@@ -433,8 +496,8 @@ def sections(
                 demos_table(tasks),
                 "Ablation: number of demos (success %)",
                 "the paper's figure prints no numbers in its source (an empty \\includegraphics); "
-                f"its text: success rises with the number of demos, and {label(reference)} beats "
-                "the other method, most with few demos",
+                "its text: success rises with the number of demos, and the paper's method beats "
+                "the other, most with few demos",
                 df[df.group == "demos"],
             )
         )

@@ -88,7 +88,7 @@ def success_vs_nfe(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | 
     panels = []
     for group, key, xlabel in (
         ("nfe", "nfe", "NFE (network evaluations per action chunk)"),
-        ("ddim_steps", "ddim_steps", "DDIM steps (DP3's sampler)"),
+        ("ddim_steps", "ddim_steps", "DDIM steps (the diffusion sampler's)"),
     ):
         part = agg.sweep(tasks[tasks.group == group], lambda r, k=key: r["runtime"].get(k))
         if len(part):

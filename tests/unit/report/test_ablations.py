@@ -4,11 +4,12 @@ comparison without runs."""
 
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from mp1bench.report import build_report
-from mp1bench.report.ablations import Comparison, flow_reading
+from mp1bench.report.ablations import Comparison, compare, flow_reading
 from mp1bench.report.collect import collect
 
 TASKS = '["door-open", "button-press", "drawer-close", "reach", "push"]'
@@ -111,33 +112,61 @@ def test_a_standard_report_leaves_out_figures_of_groups_it_lacks(tmp_path, fake_
     assert "learning_curves" in text and "No run of it" not in text
 
 
-def _comp(lo: float, hi: float, sign: int = 1) -> Comparison:
-    return Comparison("dispersive", "x − y", "claim", sign, ("a",) * 5, (0.0,) * 5,
-                      (lo + hi) / 2, lo, hi)  # fmt: skip
+def _comp(lo: float, hi: float, sign: int = 1, paper_diff: float | None = None) -> Comparison:
+    return Comparison("dispersive", "x − y", "claim", sign, paper_diff, tasks=("a",) * 5,
+                      diffs=(1.0,) * 5, mean=(lo + hi) / 2, lo=lo, hi=hi)  # fmt: skip
 
 
 @pytest.mark.parametrize(
     ("lo", "hi", "sign", "verdict"),
     [
-        (1.0, 5.0, 1, "supports"),
-        (1.0, 5.0, -1, "contradicts"),
-        (-5.0, -1.0, 1, "contradicts"),
+        (1.0, 5.0, 1, "supports its direction"),
+        (1.0, 5.0, -1, "contradicts it"),
+        (-5.0, -1.0, 1, "contradicts it"),
         (-1.0, 5.0, 1, "cannot settle (the interval includes 0)"),
-        (1.0, 5.0, 0, "a difference (the paper makes no claim)"),
+        (1.0, 5.0, 0, "X − Y > 0 (the paper makes no claim)"),
     ],
 )
 def test_the_verdict_follows_the_interval(lo, hi, sign, verdict):
     assert _comp(lo, hi, sign).verdict() == verdict
 
 
+def test_the_verdict_says_whether_the_papers_difference_is_inside():
+    assert _comp(1.0, 5.0, 1, 4.4).verdict() == "supports its direction; the paper's +4.4 is inside"
+    assert _comp(6.0, 9.0, 1, 4.4).verdict().endswith("the paper's +4.4 is outside")
+
+
 def test_no_interval_and_no_runs_settle_nothing():
-    few = Comparison("dispersive", "x − y", "c", 1, ("a", "b"), (30.0, 40.0), 35.0)
-    assert math.isnan(few.lo) and few.verdict().startswith("cannot settle (2 tasks")
+    few = Comparison("dispersive", "x − y", "c", 1, tasks=("a", "b"), diffs=(30.0, 40.0), mean=35.0)
+    assert (
+        math.isnan(few.lo) and few.verdict() == "cannot settle (2 tasks: too few for an interval)"
+    )
     assert Comparison("dispersive", "x − y", "c", 1).verdict() == "no runs yet"
 
 
+def _runs(rows):
+    return pd.DataFrame(rows, columns=["task", "seed", "top5"]).assign(state="done")
+
+
+def test_the_interval_is_a_t_interval_and_uneven_seeds_pair_by_task():
+    x = _runs([("a", 0, 0.9), ("a", 1, 0.8), ("b", 0, 0.9), ("c", 1, 0.9)])
+    y = _runs([("a", 0, 0.1), ("b", 0, 0.1), ("c", 0, 0.1), ("d", 0, 0.5)])  # d: Y only
+    c = compare(x, y, "dispersive", "x − y", sign=1)
+    assert c.tasks == ("a", "b", "c") and c.diffs == pytest.approx((75.0, 80.0, 80.0))
+    assert c.poi[0] == 1.0  # X beats Y on every run, whichever seeds each task has
+    five = compare(_runs([(t, 0, v) for t, v in zip("abcde", (0.3, 0.3, 0.2, 0.2, 0.0))]),
+                   _runs([(t, 0, 0.1) for t in "abcde"]), "dispersive", "x − y")  # fmt: skip
+    half = 2.776445 * np.std([20, 20, 10, 10, -10], ddof=1) / math.sqrt(5)  # t(4) quantile
+    assert (five.lo, five.hi) == pytest.approx((10 - half, 10 + half))
+    assert five.verdict() == "cannot settle (the interval includes 0)"  # a bootstrap says > 0
+
+
 def test_the_flow_reading_follows_the_measured_ends():
-    assert "the code's reading" in flow_reading(_comp(10.0, 40.0))
-    assert "Ours is lower at share 1" in flow_reading(_comp(10.0, 40.0))
+    assert "the code's reading" in flow_reading(_comp(40.0, 80.0))
+    assert "lower at share 1" in flow_reading(_comp(40.0, 80.0))
+    assert "a collapse like the paper's" in flow_reading(_comp(40.0, 80.0))
+    assert "no collapse like the paper's 70 points" in flow_reading(_comp(1.0, 8.0))
     assert "the text's reading" in flow_reading(_comp(-40.0, -10.0))
     assert "cannot tell the readings apart" in flow_reading(_comp(-10.0, 40.0))
+    few = Comparison("flow_ends", "ends", "", 0, tasks=("a", "b"), diffs=(5.0, 6.0), mean=5.5)
+    assert "too few for an interval" in flow_reading(few)

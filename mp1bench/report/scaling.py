@@ -289,7 +289,8 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
         )
     if len(last) < 2:  # one task cannot speak for the suite
         verdict = f"on this one task so far, {verdict}"
-    unfinished = points[(points.group == first) & (points.state != "done")]
+    # a run with evaluations that has not finished (a pending run has none, and says nothing)
+    unfinished = points[(points.group == first) & (points.state != "done") & points.step.notna()]
     evaluated = points[points.step.notna()]
     under_way = "Some of this is from runs still under way (dashed; * in the tables). "
     caveats = (

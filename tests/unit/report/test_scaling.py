@@ -80,3 +80,23 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
     assert "1 finished, 1 part-way" in text and "(root / 'rep' / 'figures')" not in text
     assert (root / "rep" / "figures" / "curves_steps.png").exists()
     assert not (root / ".rep.building").exists()
+
+
+def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
+    import pandas as pd
+
+    from mp1bench.report.scaling import summary_lines
+
+    rows = [  # two finished runs on one task, and a pending run with no evaluation
+        {"group": "curves", "method": m, "task": "assembly", "seed": 0, "state": "done",
+         "epoch": e, "step": 63.0 * (e + 1), "success_rate": r, "k": 20 * r, "n": 20}
+        for m, rates in (("mp1", (0.4, 0.9)), ("dp3", (0.85, 0.9)))
+        for e, r in zip((15, 239), rates)
+    ] + [{"group": "curves", "method": "mp1", "task": "push", "seed": 0, "state": "pending",
+          "epoch": float("nan"), "step": float("nan"), "success_rate": float("nan"),
+          "k": float("nan"), "n": float("nan")}]  # fmt: skip
+    points = pd.DataFrame(rows)
+    (text, _) = summary_lines(points, "mp1", "dp3")
+    assert "caught up" in text and "still under way" not in text
+    partial = points.assign(state=lambda d: d.state.where(d.method != "dp3", "partial"))
+    assert "still under way" in summary_lines(partial, "mp1", "dp3")[0]

@@ -64,18 +64,18 @@ class Comparison:
             return "no runs yet"
         if not self.interval:
             return f"cannot settle ({n} task{'s' * (n != 1)}: too few for an interval)"
+        paper = ""
+        if self.paper_diff is not None:
+            inside = self.lo <= self.paper_diff <= self.hi
+            paper = f"; the paper's {self.paper_diff:+.1f} is {'in' if inside else 'out'}side"
         if self.lo <= 0 <= self.hi:
-            return "cannot settle (the interval includes 0)"
+            return "cannot settle (the interval includes 0)" + paper
         side = 1 if self.lo > 0 else -1
         if self.kind == "flow_ends":
             return "the code's reading" if side > 0 else "the text's reading"
         if not self.sign:
             return f"X − Y {'>' if side > 0 else '<'} 0 (the paper makes no claim)"
-        text = "supports its direction" if side == self.sign else "contradicts it"
-        if self.paper_diff is not None:
-            inside = self.lo <= self.paper_diff <= self.hi
-            text += f"; the paper's {self.paper_diff:+.1f} is {'in' if inside else 'out'}side"
-        return text
+        return ("supports its direction" if side == self.sign else "contradicts it") + paper
 
 
 def compare(

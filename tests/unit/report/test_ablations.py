@@ -134,6 +134,9 @@ def test_the_verdict_follows_the_interval(lo, hi, sign, verdict):
 def test_the_verdict_says_whether_the_papers_difference_is_inside():
     assert _comp(1.0, 5.0, 1, 4.4).verdict() == "supports its direction; the paper's +4.4 is inside"
     assert _comp(6.0, 9.0, 1, 4.4).verdict().endswith("the paper's +4.4 is outside")
+    assert _comp(-6.0, 2.4, 1, 4.4).verdict() == (
+        "cannot settle (the interval includes 0); the paper's +4.4 is outside"
+    )
 
 
 def test_no_interval_and_no_runs_settle_nothing():

@@ -45,6 +45,11 @@ def _outcome(run):
     return weights, _untimed(read_jsonl(run.evals)), _untimed(read_jsonl(run.train_log))
 
 
+def _progress(run):
+    """Records written so far: lines of the run's evaluations and training log."""
+    return sum(len(f.read_text().splitlines()) for f in (run.evals, run.train_log) if f.exists())
+
+
 def test_killed_anywhere_and_resumed_equals_uninterrupted(tmp_path, data_root):
     spec, *_ = resolve("mp1", TASK, 0, "smoke")
     ref_root, kill_root = tmp_path / "ref", tmp_path / "killed"
@@ -52,22 +57,26 @@ def test_killed_anywhere_and_resumed_equals_uninterrupted(tmp_path, data_root):
     assert proc.wait(timeout=300) == 0, proc.communicate()
     ref = RunDir.of(spec.run_id, ref_root)
     start = time.time()
-    ref_s = ref.spec.stat().st_mtime  # demos exist now: a run takes about (summary - spec)
-    run_s = max(2.0, ref.summary.stat().st_mtime - ref_s)
+    events = _progress(ref)  # a kill is timed by the records a run has written, not by a clock:
+    stage_s = (ref.summary.stat().st_mtime - ref.spec.stat().st_mtime) / events  # machines differ
     killed = RunDir.of(spec.run_id, kill_root)
     rng = random.Random(0)
     kills = 0
     while not killed.done and kills < 6:
         proc = _cli(_train_args(kill_root, data_root))
-        try:
-            proc.wait(timeout=rng.uniform(1.0, 1.5 + run_s))  # imports take about a second
-        except subprocess.TimeoutExpired:
+        # after `target` records (0: during imports), and a random moment into the next stage;
+        # the first kill follows its record at once, so at least one lands before the run ends
+        target, delay = rng.randrange(events), rng.uniform(0.0, stage_s) if kills else 0.0
+        while proc.poll() is None and _progress(killed) < target:
+            time.sleep(0.01)
+        time.sleep(delay)
+        if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
-            proc.wait()
             kills += 1
+        assert proc.wait() in (0, -signal.SIGKILL), proc.communicate()
     if not killed.done:
         assert _cli(_train_args(kill_root, data_root)).wait(timeout=300) == 0
-    assert kills >= 1, f"no kill landed (a run took {run_s:.1f} s)"
+    assert kills >= 1, "no kill landed"
     got, want = _outcome(killed), _outcome(ref)
     assert got[0].keys() == want[0].keys()
     for key in want[0]:

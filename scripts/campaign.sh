@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Table-1 campaign at a profile, one task at a time (all four methods of a task before the
 # next task, so that a partial campaign has whole rows), easy tasks first, Adroit last.
-# Re-entrant: finished runs are skipped, a killed run resumes from its checkpoint.
+# Re-entrant: finished runs are skipped, a killed run resumes from its checkpoint. A sweep
+# stopped by a signal (exit 3) stops the campaign; any other failure goes on to the next task.
 #
 #   scripts/campaign.sh [PROFILE] [SEEDS] [JOBS]     e.g. scripts/campaign.sh cpu 0 1
 #
@@ -26,6 +27,6 @@ print(' '.join(r.name for r in (rows[::-1] if '${REVERSE:-0}' == '1' else rows))
 for task in $TASKS; do
   echo "== $(date -u +%FT%TZ) $task"
   "$PY" -m mp1bench sweep table1 --profile "$PROFILE" --seeds "$SEEDS" --tasks "$task" \
-    --jobs "$JOBS" || echo "== $task: sweep exited $?"
+    --jobs "$JOBS" || { rc=$?; echo "== $task: sweep exited $rc"; [ "$rc" = 3 ] && exit 3; }
 done
 echo "== $(date -u +%FT%TZ) campaign pass finished"

@@ -102,7 +102,7 @@ def compare(
     if n >= MIN_TASKS:  # t over tasks: a bootstrap of 5-10 tasks is too narrow
         half = sps.t.ppf(0.975, n - 1) * diffs.std(ddof=1) / math.sqrt(n)
         lo, hi = mean - half, mean + half
-    point = float(np.mean([stats._poi_task(a, b) for a, b in zip(rows_x, rows_y)]))
+    point = stats.poi_point(rows_x, rows_y)
     poi = (point, math.nan, math.nan)
     if seeds >= 2:
         poi = stats.probability_of_improvement(mx, my)
@@ -300,7 +300,7 @@ def demos_table(tasks: pd.DataFrame) -> pd.DataFrame:
     columns = list(dict.fromkeys(g.task))
     rows = []
     for method in dict.fromkeys(g.method):
-        for v in sorted(set(g.variant), key=lambda v: int(v.split("=")[-1])):
+        for v in _ordered(tasks, "demos"):
             cell = g[(g.method == method) & (g.variant == v)]
             ours = agg.reduce_columns(
                 {**{c: cell[cell.task == c] for c in columns}, "average": cell},

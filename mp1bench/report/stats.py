@@ -97,16 +97,22 @@ def task_bootstrap_poi(
     xr, yr = _rows(x), _rows(y)
     if len(xr) != len(yr):
         raise ValueError(f"x has {len(xr)} tasks and y has {len(yr)}")
-    per_task = np.array([_poi_task(a, b) for a, b in zip(xr, yr)])
+    per_task = np.array([pairwise_poi(a, b) for a, b in zip(xr, yr)])
     rng = np.random.default_rng(seed)
     boot = per_task[rng.integers(0, len(per_task), size=(reps, len(per_task)))].mean(axis=1)
     return _percentile(float(per_task.mean()), boot, confidence)
 
 
-def _poi_task(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def pairwise_poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Return P(X > Y) + P(X = Y)/2 over the last axis pairs of x (..., n) and y (..., m)."""
     diff = x[..., :, None] - y[..., None, :]
     return ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(-2, -1))
+
+
+def poi_point(x_rows: Sequence[np.ndarray], y_rows: Sequence[np.ndarray]) -> float:
+    """Return P(X > Y): the mean over tasks of `pairwise_poi` of each task's runs of X and Y
+    (rows of one task each, any number of runs per row)."""
+    return float(np.mean([pairwise_poi(a, b) for a, b in zip(x_rows, y_rows, strict=True)]))
 
 
 def probability_of_improvement(
@@ -119,10 +125,10 @@ def probability_of_improvement(
     xr, yr = _rows(x), _rows(y)
     if len(xr) != len(yr):
         raise ValueError(f"x has {len(xr)} tasks and y has {len(yr)}")
-    point = float(np.mean([_poi_task(a, b) for a, b in zip(xr, yr)]))
+    point = poi_point(xr, yr)
     rng = np.random.default_rng(seed)
     bx, by = _resample(xr, reps, rng), _resample(yr, reps, rng)
-    boot = np.mean([_poi_task(a, b) for a, b in zip(bx, by)], axis=0)
+    boot = np.mean([pairwise_poi(a, b) for a, b in zip(bx, by)], axis=0)
     return _percentile(point, boot, confidence)
 
 

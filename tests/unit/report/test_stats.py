@@ -50,3 +50,15 @@ def test_task_bootstrap_interval_with_one_seed_per_task():
     assert task_bootstrap_ci(scores, seed=0) == (point, lo, hi)  # seeded
     p, plo, phi = task_bootstrap_poi(scores, scores * 0 + 0.4)
     assert p == pytest.approx(0.5) and 0.0 <= plo <= p <= phi <= 1.0
+
+
+def test_poi_point_averages_each_tasks_pairwise_probability():
+    # task 1: X's one run beats both of Y's (1.0); task 2: one win, one tie, one loss, one tie of
+    # four pairs (0.5); ragged rows (runs per task differ) are allowed
+    x = [np.array([0.9]), np.array([0.5, 0.2])]
+    y = [np.array([0.1, 0.3]), np.array([0.2, 0.5])]
+    assert stats.pairwise_poi(x[1], y[1]) == pytest.approx(0.5)
+    assert stats.poi_point(x, y) == pytest.approx(0.75)
+    assert stats.poi_point(y, x) == pytest.approx(0.25)  # P(Y > X) = 1 - P(X > Y)
+    with pytest.raises(ValueError):
+        stats.poi_point(x, y[:1])  # tasks of x and y must pair up

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,6 +20,7 @@ from mp1bench.report import paper, plots, stats
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 from mp1bench.report.figure_defs import success_vs_demos, success_vs_nfe
+from mp1bench.report.job import ReportJob
 from mp1bench.report.table_defs import DISPERSIVE_ROWS, TABLES, label
 
 GROUP_TABLES = ("dispersive", "flow_ratio", "cfg_form")  # table_defs' ablation layouts
@@ -515,17 +515,11 @@ def sections(
     return out
 
 
-def build_ablations_report(
-    exp: dict[str, Any],
-    experiment: str,
-    root: Path,
-    out_dir: Path,
-    profile: str | None,
-    seeds: list[int] | None,
-) -> Path:
-    """Write the ablations report's tables, figures and REPORT.md into `out_dir` (built aside
+def build_ablations_report(job: ReportJob) -> Path:
+    """Write the ablations report's tables, figures and REPORT.md into `job.out_dir` (built aside
     by the caller); return REPORT.md's path."""
-    df = collect(experiment, root, profile, seeds)
+    exp, experiment, root, out_dir = job.exp, job.experiment, job.root, job.out_dir
+    df = collect(experiment, root, job.profile, job.seeds)
     reference = exp.get("reference")
     tasks = agg.per_task(df)
     tdir, fdir = out_dir / "tables", out_dir / "figures"

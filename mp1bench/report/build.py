@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from mp1bench.report import plots
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 from mp1bench.report.figure_defs import FIGURE_GROUPS, FIGURES
+from mp1bench.report.job import ReportJob
 from mp1bench.report.table_defs import TABLES, dedup, label, main_tasks
 
 log = logging.getLogger(__name__)
@@ -92,22 +94,29 @@ def build_report(
     aside = out_dir.parent / f".{out_dir.name}.building"
     shutil.rmtree(aside, ignore_errors=True)
     try:
-        if exp.get("report", "standard") == "scaling":
-            from mp1bench.report.scaling import build_scaling_report
-
-            build_scaling_report(exp, experiment, root, aside, profile, seeds)
-        elif exp.get("report") == "ablations":
-            from mp1bench.report.ablations import build_ablations_report
-
-            build_ablations_report(exp, experiment, root, aside, profile, seeds)
-        else:
-            _build_standard(exp, experiment, root, aside, profile, seeds)
+        _builder(exp.get("report", "standard"))(
+            ReportJob(exp, experiment, root, aside, profile, seeds)
+        )
         _move_into_place(aside, out_dir)
     finally:
         shutil.rmtree(aside, ignore_errors=True)
     report = out_dir / "REPORT.md"
     log.info("wrote %s", report)
     return report
+
+
+def _builder(kind: str) -> Callable[[ReportJob], Any]:
+    """Return the builder of a report kind (grid.REPORTS); the scaling and ablations builders
+    are imported only when asked for."""
+    if kind == "scaling":
+        from mp1bench.report.scaling import build_scaling_report
+
+        return build_scaling_report
+    if kind == "ablations":
+        from mp1bench.report.ablations import build_ablations_report
+
+        return build_ablations_report
+    return _build_standard
 
 
 def keep_same_pictures(new: Path, current: Path) -> int:
@@ -145,16 +154,10 @@ def _move_into_place(aside: Path, out_dir: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def _build_standard(
-    exp: dict[str, Any],
-    experiment: str,
-    root: Path,
-    out_dir: Path,
-    profile: str | None,
-    seeds: list[int] | None,
-) -> None:
-    """Write the standard report (Table 1, ablations, figures) of `experiment` into out_dir."""
-    df = collect(experiment, root, profile, seeds)
+def _build_standard(job: ReportJob) -> None:
+    """Write the standard report (Table 1 and its groups beside the paper) into `job.out_dir`."""
+    exp, experiment, root, out_dir = job.exp, job.experiment, job.root, job.out_dir
+    df = collect(experiment, root, job.profile, job.seeds)
     df.attrs["reference"] = exp.get("reference")  # the method tables test improvement of
     tasks = agg.per_task(df)
     (out_dir / "tables").mkdir(parents=True, exist_ok=True)

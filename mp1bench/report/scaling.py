@@ -18,6 +18,7 @@ from mp1bench.grid import expand
 from mp1bench.records import RunRecords
 from mp1bench.report import plots
 from mp1bench.report import tables as tb
+from mp1bench.report.job import ReportJob
 from mp1bench.report.stats import wilson_interval
 from mp1bench.report.table_defs import label
 
@@ -322,17 +323,11 @@ def _join(values: pd.Series) -> str:
     return ", ".join(map(str, vals)) or "none"
 
 
-def build_scaling_report(
-    exp: dict[str, Any],
-    experiment: str,
-    root: Path,
-    out_dir: Path,
-    profile: str | None,
-    seeds: list[int] | None,
-) -> Path:
-    """Write the scaling report's tables, figures and REPORT.md into `out_dir` (built aside by
+def build_scaling_report(job: ReportJob) -> Path:
+    """Write the scaling report's tables, figures and REPORT.md into `job.out_dir` (built aside by
     the caller); return REPORT.md's path."""
-    points = eval_points(experiment, root, profile, seeds)
+    exp, experiment, root, out_dir = job.exp, job.experiment, job.root, job.out_dir
+    points = eval_points(experiment, root, job.profile, job.seeds)
     methods = list(dict.fromkeys(points.method))
     reference = exp.get("reference") or methods[0]
     others = [m for m in methods if m != reference]

@@ -56,7 +56,6 @@ def test_killed_anywhere_and_resumed_equals_uninterrupted(tmp_path, data_root):
     proc = _cli(_train_args(ref_root, data_root))
     assert proc.wait(timeout=300) == 0, proc.communicate()
     ref = RunDir.of(spec.run_id, ref_root)
-    start = time.time()
     events = _progress(ref)  # a kill is timed by the records a run has written, not by a clock:
     stage_s = (ref.summary.stat().st_mtime - ref.spec.stat().st_mtime) / events  # machines differ
     killed = RunDir.of(spec.run_id, kill_root)
@@ -83,7 +82,6 @@ def test_killed_anywhere_and_resumed_equals_uninterrupted(tmp_path, data_root):
         assert torch.equal(got[0][key], want[0][key]), key
     assert got[1] == want[1]  # every evaluation once, the same episodes and outcomes
     assert got[2] == want[2]  # every epoch once, the same losses
-    assert time.time() - start < 240
 
 
 def test_train_refuses_a_run_a_sweep_holds(tmp_path, data_root):

@@ -277,6 +277,8 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
         verdict = "neither has any success yet, so nothing is settled"
     elif gap_late >= 0:
         verdict = f"{r} has caught up with {o} on the mean by then"
+        if len(early) and gap_early < 0:
+            verdict += _budget_meaning(points[points.group == first], reference, other)
     elif len(early) and gap_late > gap_early:
         verdict = (
             f"the gap narrows with training ({gap_early:+.1f} to {gap_late:+.1f} points), so "
@@ -307,6 +309,27 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
         f"{verdict}. {caveats}",
         "",
     ]
+
+
+def _budget_meaning(points: pd.DataFrame, reference: str, other: str) -> str:
+    """Return what a catch-up after the cpu budget means for the cpu Table 1 and its budget,
+    on the tasks measured: their gap at the cpu budget is one of budget, and the step by which
+    the reference had reached the other on each of them (when it has on each)."""
+    r, o = label(reference), label(other)
+    reached = reach_table(points, reference, [other])["first step reached"]
+    where = "this task" if len(reached) == 1 else f"these {len(reached)} tasks"
+    text = (
+        f"; so on {where} the cpu Table 1's gap is one of budget: at {CPU_BUDGET:,} steps {r} "
+        "is still learning"
+    )
+    steps = [int(v) for v in reached if not isinstance(v, str)]
+    if steps and len(steps) == len(reached):
+        most = max(steps)
+        text += (
+            f", and it had reached {o} by {most:,} steps ({most / CPU_BUDGET:.0f}x the cpu "
+            f"budget): a cpu profile meant to rank the two needs at least that many steps"
+        )
+    return text
 
 
 def _tasks(n: int) -> str:

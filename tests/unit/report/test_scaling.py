@@ -98,5 +98,10 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     points = pd.DataFrame(rows)
     (text, _) = summary_lines(points, "mp1", "dp3")
     assert "caught up" in text and "still under way" not in text
+    # MP1 behind at the cpu budget and level at the end: the order is the budget's
+    assert "so on this task the cpu Table 1's gap is one of budget" in text
+    assert "reached DP3 by 15,120 steps (15x the cpu budget)" in text
+    level = points.assign(success_rate=lambda d: d.success_rate.where(d.epoch != 15, 0.9))
+    assert "gap is one of budget" not in summary_lines(level, "mp1", "dp3")[0]  # no gap at 1k
     partial = points.assign(state=lambda d: d.state.where(d.method != "dp3", "partial"))
     assert "still under way" in summary_lines(partial, "mp1", "dp3")[0]

@@ -156,6 +156,13 @@ class RunRecords:
             kept = [r for r in read_jsonl(self.dir.train_log) if r.get("epoch", -1) < before]
             write_jsonl(self.dir.train_log, kept)
 
+    def last_epoch(self) -> int | None:
+        """Return the last epoch the training log holds (None: no epoch logged yet)."""
+        if not self.dir.train_log.exists():
+            return None
+        epochs = [r["epoch"] for r in read_jsonl(self.dir.train_log) if "epoch" in r]
+        return max(epochs) if epochs else None
+
     def forget(self) -> None:
         """Remove the evaluations and training log (a run restarting from epoch 0)."""
         for path in (self.dir.evals, self.dir.train_log):
@@ -179,14 +186,18 @@ class RunRecords:
     def state(self, spec: RunSpec) -> dict[str, Any]:
         """Return {"state": done|running|failed|partial|pending} of the run's training, with
         "evals" and "expected" (evaluations recorded and implied by its config), the last
-        evaluation's "last_step" / "last_success", "success" (top-5) when done, "missing"
-        (epochs without a record) for a finished run that is incomplete, "error" if failed."""
+        evaluation's "last_step" / "last_success", an unfinished run's "epoch" / "epochs" (the
+        last epoch its training log holds, of its config's last), "success" (top-5) when done,
+        "missing" (epochs without a record) for a finished run that is incomplete, "error" if
+        failed."""
         cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
         summary = self.summary()
         evals = self.evaluations()
         out: dict[str, Any] = {"evals": len(evals), "expected": len(eval_epochs(cfg))}
         if evals:
             out.update(last_step=evals[-1].step, last_success=evals[-1].success_rate)
+        if summary is None and (epoch := self.last_epoch()) is not None:
+            out.update(epoch=epoch, epochs=cfg.epochs)
         if summary is not None:
             lost = self.missing(cfg)
             return {"state": "done", **out, "success": summary.top5_mean, "missing": lost}

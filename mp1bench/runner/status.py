@@ -49,12 +49,14 @@ def _job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
 
 
 def describe(state: dict[str, Any]) -> str:
-    """Return the words after a job's state in `status`: its score, how far its evaluations
-    have got, or its error."""
+    """Return the words after a job's state in `status`: its score, how far its training and
+    its evaluations have got, or its error."""
     parts = []
     if "success" in state:
         parts.append(f"top-5 {state['success']:.2f}")
     if "expected" in state and state["state"] != "done":
+        if "epoch" in state:
+            parts.append(f"epoch {state['epoch']}/{state['epochs']}")
         parts.append(f"evaluations {state['evals']}/{state['expected']}")
         if "last_step" in state:
             parts.append(f"last at step {state['last_step'] or 0:,}: {state['last_success']:.2f}")

@@ -4,6 +4,8 @@ and moved into place whole."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from mp1bench.cli import main
@@ -73,7 +75,7 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
     # status says how far the part-way run has got
     assert main(["status", str(exp), "--results", str(root)]) == 0
     out = capsys.readouterr().out
-    assert f"{part} partial evaluations 2/4, last at step" in out
+    assert re.search(rf"{part} partial epoch \d+/4, evaluations 2/4, last at step", out), out
     # the report draws both and says which is part-way
     report = build_report(str(exp), root, root / "rep")
     text = report.read_text()

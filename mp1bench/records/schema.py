@@ -59,6 +59,7 @@ class Evaluation:
     train_loss: float | None = None
     lr: float | None = None
     wall_s: float | None = None
+    train_cpu_s: float | None = None  # CPU seconds in training epochs up to this evaluation
     videos: tuple[str, ...] = ()
     name: str | None = None
     reused: str | None = None
@@ -96,7 +97,8 @@ class Evaluation:
         steps = tuple(s if ok else None for s, ok in zip(steps, success)) if success else steps
         known = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in rec.items() if k in known}
-        for key in ("step", "nfe", "eval_s", "mean_reward", "train_loss", "lr", "wall_s"):
+        numbers = ("step", "nfe", "eval_s", "mean_reward", "train_loss", "lr", "wall_s")
+        for key in (*numbers, "train_cpu_s"):
             _number(rec, key, where)
         values.update(
             success=success,
@@ -113,6 +115,8 @@ class Evaluation:
         for key in ("name", "reused", "videos", "run_id"):
             if not out[key]:
                 del out[key]
+        if out["train_cpu_s"] is None:  # variants' re-evaluations, or an older checkpoint's run
+            del out["train_cpu_s"]
         out["schema"] = SCHEMA
         return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
 

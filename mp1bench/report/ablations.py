@@ -374,7 +374,7 @@ def _flow_figure(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | st
     return plots.sweep_plot(
         part,
         "share of each batch with r = t (the released code's flow_ratio)",
-        "Flow ratio: mean success over the group's tasks",
+        "Flow ratio: mean success over the tasks run at every share",
         fdir / "flow_ratio.png",
         tb.caption_of("", agg.provenance(df[df.group == "flow_ratio"])),
         beside=beside,

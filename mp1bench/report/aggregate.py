@@ -190,25 +190,29 @@ def curves(df: pd.DataFrame, ddof: int = protocols.DEFAULT_DDOF) -> pd.DataFrame
 
 def sweep(tasks: pd.DataFrame, x_of: Any) -> pd.DataFrame:
     """Return per (method, x) the mean over tasks of task means and the mean of task stds, with
-    x = x_of(per-task row) (e.g. n_demos or NFE); rows with x None or no done seed are left out."""
+    x = x_of(per-task row) (e.g. n_demos or NFE); rows with x None or no done seed are left out.
+    Each method's points average the same tasks: those it has at every x (a point over more
+    tasks than its neighbours would move for the tasks, not for x); `tasks` counts them."""
     t = tasks[tasks["n_done"] > 0].copy()
     t["x"] = [x_of(r) for _, r in t.iterrows()]
     t = t[t["x"].notna()]
     rows = []
-    for (method, x), g in t.groupby(["method", "x"], sort=True):
-        m, s = protocols.aggregate_tasks(g["mean"], g["std"])
-        rows.append(
-            {
-                "method": method,
-                "x": float(x),
-                "mean": m,
-                "std": s,
-                "tasks": len(g),
-                "infer_ms": float(np.nanmean(g["infer_ms"]))
-                if g["infer_ms"].notna().any()
-                else np.nan,
-            }
-        )
+    for method, gm in t.groupby("method", sort=True):
+        common = set.intersection(*(set(g["task"]) for _, g in gm.groupby("x")))
+        for x, g in gm[gm["task"].isin(common)].groupby("x", sort=True):
+            m, s = protocols.aggregate_tasks(g["mean"], g["std"])
+            rows.append(
+                {
+                    "method": method,
+                    "x": float(x),
+                    "mean": m,
+                    "std": s,
+                    "tasks": len(g),
+                    "infer_ms": float(np.nanmean(g["infer_ms"]))
+                    if g["infer_ms"].notna().any()
+                    else np.nan,
+                }
+            )
     return pd.DataFrame(rows, columns=["method", "x", "mean", "std", "tasks", "infer_ms"])
 
 

@@ -77,6 +77,14 @@ def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
     return _save(fig, path, subtitle)
 
 
+def _over(method: str, points: pd.DataFrame) -> str:
+    """Return a sweep's legend label: the method and how many tasks each point averages."""
+    n = sorted({int(v) for v in points.get("tasks", pd.Series(dtype=float)).dropna()})
+    if not n:
+        return method
+    return f"{method} ({n[0]} task{'s' if n[0] != 1 else ''})" if len(n) == 1 else method
+
+
 def sweep_panels(
     panels: list[tuple[pd.DataFrame, str]], title: str, path: Path, subtitle: str
 ) -> Path:
@@ -87,7 +95,7 @@ def sweep_panels(
     for ax, (sweep, xlabel) in zip(axes[0], panels):
         for method, g in sweep.groupby("method", sort=False):
             ax.errorbar(g["x"], g["mean"], yerr=g["std"].fillna(0), marker="o", capsize=3,
-                        label=method)  # fmt: skip
+                        label=_over(method, g))  # fmt: skip
         ax.set_xscale("log")
         xs = sorted({float(v) for v in sweep["x"]})
         ax.set_xticks(xs, [f"{v:g}" for v in xs])
@@ -112,7 +120,8 @@ def sweep_plot(
     std), and each `beside` curve (columns x, mean; e.g. the paper's) dashed."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
     for method, s in sweep.groupby("method", sort=False):
-        ax.errorbar(s["x"], s["mean"], yerr=s["std"].fillna(0), marker="o", capsize=3, label=method)
+        yerr = s["std"].fillna(0)
+        ax.errorbar(s["x"], s["mean"], yerr=yerr, marker="o", capsize=3, label=_over(method, s))
     for name, s in (beside or {}).items():
         if len(s):
             ax.plot(s["x"], s["mean"], linestyle="--", marker="x", alpha=0.7, label=name)
@@ -187,13 +196,16 @@ def scaling_curves(
     budget: float | None = None,
     order: list[str] | None = None,
     xlim: tuple[float, float] | None = None,
+    panels: Sequence[str] | None = None,
 ) -> Path:
-    """Draw success (%) against `x` per task (one panel each) and method, with the 95% band
+    """Draw success (%) against `x` per task (one panel each, in `panels`' order when given,
+    else as the rows come) and method, with the 95% band
     (columns task, method, x, mean, lo, hi, partial): a method's points from a part-way run
     are joined by a dashed line and its legend entry says so. `budget` draws a dotted
     vertical line there (the cpu profile's steps). `order` fixes each method's colour and
     legend place (default: as the rows come)."""
-    tasks = list(dict.fromkeys(curves["task"]))
+    have = set(curves["task"])
+    tasks = [t for t in (panels or dict.fromkeys(curves["task"])) if t in have]
     ncol = min(len(tasks), 4)
     nrow = -(-len(tasks) // ncol)
     fig, axes = plt.subplots(

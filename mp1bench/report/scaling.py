@@ -28,7 +28,7 @@ BUDGETS = (1000, 2000, 4000, 8000, 15000)
 EVAL_COLUMNS = [
     "group", "method", "task", "seed", "run_id", "profile", "epochs", "state", "expected",
     "evaluated",
-    "epoch", "step", "train_s", "success_rate", "k", "n",
+    "epoch", "step", "train_s", "train_cpu_s", "success_rate", "k", "n",
 ]  # fmt: skip
 
 
@@ -40,9 +40,10 @@ def eval_points(
 ) -> pd.DataFrame:
     """Return one row per recorded evaluation of each training run of `experiment` (columns
     EVAL_COLUMNS), whatever the run's state (done, running, partial); `train_s` is the run's
-    wall time at that evaluation less its evaluations' time (training seconds on the run's
-    threads), `expected` the evaluations its train config implies. A run with no evaluation
-    yet has one row with step NaN, so that it is counted."""
+    wall time at that evaluation less its evaluations' time, `train_cpu_s` the CPU seconds its
+    training epochs took (NaN where the record predates it), `expected` the evaluations its
+    train config implies. A run with no evaluation yet has one row with step NaN, so that it
+    is counted."""
     rows = []
     for job in expand(experiment, seeds=seeds, profile=profile).jobs:
         if job.runtime:
@@ -78,6 +79,7 @@ def eval_points(
                     "epoch": ev.epoch,
                     "step": ev.step,
                     "train_s": wall - eval_s,
+                    "train_cpu_s": math.nan if ev.train_cpu_s is None else ev.train_cpu_s,
                     "success_rate": ev.success_rate,
                     "k": ev.k,
                     "n": ev.n,
@@ -85,17 +87,21 @@ def eval_points(
             )
         if not evals:
             rows.append({**base, "epoch": math.nan, "step": math.nan})
-    numeric = ["epoch", "step", "train_s", "success_rate", "k", "n"]
+    numeric = ["epoch", "step", "train_s", "train_cpu_s", "success_rate", "k", "n"]
     return pd.DataFrame(rows, columns=EVAL_COLUMNS).astype(dict.fromkeys(numeric, float))
 
 
 def curves(points: pd.DataFrame, x: str = "step") -> pd.DataFrame:
     """Return per (group, method, task, x) the mean success (%) over the seeds evaluated there
     and its 95% band: Wilson's interval of the pooled episodes for one seed, the t interval
-    over seeds for more; `partial` marks points where some seed's run is not finished."""
+    over seeds for more; `partial` marks points where some seed's run is not finished. Groups,
+    methods and tasks keep the order they first come in (the experiment file's), x ascends."""
     rows = []
     pts = points[points.step.notna()]
-    for (group, method, task, xv), g in pts.groupby(["group", "method", "task", x], sort=True):
+    keys = ["group", "method", "task"]
+    first = {k: {v: i for i, v in enumerate(dict.fromkeys(points[k]))} for k in keys}
+    pts = pts.sort_values(keys + [x], key=lambda c: c.map(first[c.name]) if c.name in first else c)
+    for (group, method, task, xv), g in pts.groupby(keys + [x], sort=False):
         rates = 100.0 * g.success_rate.to_numpy()
         if len(g) == 1:
             lo, hi = wilson_interval(int(g.k.iloc[0]), int(g.n.iloc[0]))
@@ -120,12 +126,32 @@ def curves(points: pd.DataFrame, x: str = "step") -> pd.DataFrame:
     return pd.DataFrame(rows, columns=cols)
 
 
-def _curve_by_seed_mean(points: pd.DataFrame) -> pd.DataFrame:
+def training_clock(points: pd.DataFrame) -> tuple[str, str, str]:
+    """Return the column the time figure draws, its axis label and the report's line on it:
+    CPU seconds in training epochs when every evaluation has them (pauses and other
+    processes' load leave them as they are), else wall time less evaluations."""
+    pts = points[points.step.notna()]
+    if len(pts) and pts.train_cpu_s.notna().all():
+        return (
+            "train_cpu_s",
+            "training CPU time (hours, all the run's threads; log)",
+            "training time is the CPU time of the runs' training epochs (evaluations, pauses "
+            "and other processes' load left out)",
+        )
+    return (
+        "train_s",
+        "training time (wall hours less evaluations; log)",
+        "training time is the runs' wall time less their evaluations: some records predate "
+        "CPU-time accounting, so a pause or a loaded machine stretches their curves to the right",
+    )
+
+
+def _curve_by_seed_mean(points: pd.DataFrame, clock: str = "train_s") -> pd.DataFrame:
     """Return per (group, method, task, step) the mean success (%) over seeds, its seed count,
-    the mean training seconds and whether it is part-way."""
+    the mean training seconds (column `clock`) and whether it is part-way."""
     keys = ["group", "method", "task", "step"]
     out = curves(points, "step")
-    secs = points[points.step.notna()].groupby(keys).train_s.mean().rename("train_s")
+    secs = points[points.step.notna()].groupby(keys)[clock].mean().rename("train_s")
     if out.empty:
         return out.assign(train_s=pd.Series(dtype=float))
     return out.merge(secs.reset_index(), on=keys, how="left")
@@ -368,28 +394,32 @@ def build_scaling_report(job: ReportJob) -> Path:
         "- every evaluation a run has recorded is drawn, finished or not: a part-way run "
         "(still training, or stopped) is drawn dashed and its table values carry a *;",
         "- bands: 95% Wilson interval of the episodes for one seed, t interval over seeds for "
-        "more; training seconds are the run's wall time less its evaluations (one thread).",
+        "more.",
+        f"- {training_clock(points)[2]}.",
         "",
     ]
     figures = []
     for group in dict.fromkeys(points.group):
         g = points[points.group == group]
-        cur = _curve_by_seed_mean(g)
+        clock, clock_label, _ = training_clock(g)
+        cur = _curve_by_seed_mean(g, clock)
+        panels = list(dict.fromkeys(g.task))  # the experiment file's order (the paper's)
         if cur.empty:
             figures.append((group, None, None))
             continue
         steps = plots.scaling_curves(
             cur, "step", "training steps (log)", fdir / f"{group}_steps.png", prov, label,
-            budget=CPU_BUDGET, order=methods, xlim=(50, 2e4),
+            budget=CPU_BUDGET, order=methods, xlim=(50, 2e4), panels=panels,
         )  # fmt: skip
         secs = plots.scaling_curves(
             cur.dropna(subset=["train_s"]).assign(train_h=lambda d: d.train_s / 3600),
             "train_h",
-            "training time (hours on one CPU thread, log)",
+            clock_label,
             fdir / f"{group}_time.png",
             prov,
             label,
             order=methods,
+            panels=panels,
         )
         figures.append((group, steps, secs))
     lines += ["## Figures", ""]

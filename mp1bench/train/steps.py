@@ -92,9 +92,17 @@ class Loop:
     due: set[int] = field(default_factory=set)  # epochs still to evaluate
     envs: list[Any] = field(default_factory=list)
     precision: str = "fp32"  # train.precision: fp32 | tf32 | bf16 (mp1bench.nn.precision)
+    # CPU seconds the process spent in training epochs (all its threads; not evaluations,
+    # pauses or other processes' load); None when resumed from a checkpoint without it
+    train_cpu_s: float | None = 0.0
 
     def wall(self) -> float:
         return time.perf_counter() - self.t0
+
+    def add_train_cpu(self, since: float) -> None:
+        """Count the CPU time since `since` (a time.process_time()) as training time."""
+        if self.train_cpu_s is not None:
+            self.train_cpu_s += time.process_time() - since
 
     def checkpoint(self, epoch: int) -> dict[str, Any]:
         """Return the loop's state at the end of `epoch`, every tensor on the CPU (a plain
@@ -109,6 +117,7 @@ class Loop:
                 "epoch": epoch,
                 "step": self.step,
                 "wall_s": self.wall(),
+                "train_cpu_s": self.train_cpu_s,
             }
         )
 

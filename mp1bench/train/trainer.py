@@ -249,6 +249,7 @@ class Trainer:
                     f"{first}); delete it to restart the run"
                 ) from exc
             loop.start, loop.step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
+            loop.train_cpu_s = ckpt.get("train_cpu_s")  # None: a checkpoint from before it
             log.info("resuming %s from epoch %d", spec.run_id, loop.start)
         else:  # records of an attempt whose weights are gone (another machine): start afresh
             if self.run.evals.exists() or self.run.train_log.exists():
@@ -293,7 +294,9 @@ class Trainer:
 
     def _epoch(self, loop: Loop, epoch: int, bar: Any) -> float:
         """Train one epoch, log its mean loss and return it."""
+        cpu = time.process_time()
         loss = train_epoch(loop, self._loader(epoch), self.device, epoch)
+        loop.add_train_cpu(cpu)
         self.records.log_epoch(epoch, loop.step, loss)
         bar.set_postfix(loss=f"{loss:.4f}", step=loop.step)
         return loss
@@ -312,6 +315,7 @@ class Trainer:
             train_loss=loss,
             lr=loop.sched.get_last_lr()[0],
             wall_s=loop.wall(),
+            train_cpu_s=loop.train_cpu_s,
         )
         self.records.append_evaluation(ev)
         loop.logger.log_eval(loop.step, ev.record())

@@ -21,7 +21,7 @@ pytestmark = pytest.mark.slow
 
 # a task outside Table 1: no experiment has inference-only variants of it, so a run is short
 TASK = "button-press-topdown"
-TIMING = ("wall_s", "eval_s", "infer_ms")
+TIMING = ("wall_s", "eval_s", "infer_ms", "train_cpu_s")
 
 
 def _cli(args, **kw):

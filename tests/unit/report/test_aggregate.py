@@ -2,6 +2,7 @@
 column over tasks, score matrices, sweeps and curves, each checked against the run records."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mp1bench.records import protocols
@@ -66,6 +67,28 @@ def test_sweeps_and_curves_follow_the_cells(cells):
     cur = agg.curves(df[df.group == "main"])
     one = cur[(cur.method == "mp1") & (cur.task == "door-open")]
     assert list(one.epoch) == [0, 1, 2] and set(one.n) == {2}
+
+
+def test_a_sweep_point_averages_only_the_tasks_done_at_every_x():
+    """A point over more tasks than its neighbours would move for the tasks, not for x."""
+    rows = [("a", 0, 10.0), ("b", 0, 30.0), ("a", 1, 20.0), ("b", 1, 40.0), ("c", 1, 99.0)]
+    tasks = pd.DataFrame(
+        [
+            {
+                "method": "mp1",
+                "task": t,
+                "x": x,
+                "mean": m,
+                "std": np.nan,
+                "n_done": 1,
+                "infer_ms": np.nan,
+            }
+            for t, x, m in rows
+        ]  # fmt: skip
+    )
+    pts = agg.sweep(tasks, lambda r: r["x"])
+    assert list(pts.x) == [0.0, 1.0] and set(pts.tasks) == {2}
+    assert list(pts["mean"]) == pytest.approx([20.0, 30.0])  # task c (only at x=1) left out
 
 
 def test_provenance_says_what_made_the_cells(cells):

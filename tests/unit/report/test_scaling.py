@@ -12,7 +12,13 @@ from mp1bench.cli import main
 from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
 from mp1bench.report import build_report
-from mp1bench.report.scaling import budget_table, curves, eval_points, reach_table
+from mp1bench.report.scaling import (
+    budget_table,
+    curves,
+    eval_points,
+    reach_table,
+    training_clock,
+)
 from mp1bench.train import Trainer
 from mp1bench.train.trainer import Preempted
 
@@ -80,6 +86,7 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
     report = build_report(str(exp), root, root / "rep")
     text = report.read_text()
     assert "1 finished, 1 part-way" in text and "(root / 'rep' / 'figures')" not in text
+    assert (points.train_cpu_s > 0).all() and "the CPU time of the runs' training" in text
     assert (root / "rep" / "figures" / "curves_steps.png").exists()
     assert not (root / ".rep.building").exists()
 
@@ -107,3 +114,13 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     assert "gap is one of budget" not in summary_lines(level, "mp1", "dp3")[0]  # no gap at 1k
     partial = points.assign(state=lambda d: d.state.where(d.method != "dp3", "partial"))
     assert "still under way" in summary_lines(partial, "mp1", "dp3")[0]
+
+
+def test_the_time_figure_falls_back_to_wall_time_when_a_record_lacks_cpu_time():
+    import pandas as pd
+
+    cpu = pd.DataFrame({"step": [63.0, 126.0], "train_s": [9.0, 20.0], "train_cpu_s": [8.0, 16.0]})
+    assert training_clock(cpu)[0] == "train_cpu_s"
+    old = cpu.assign(train_cpu_s=[8.0, float("nan")])  # one run's records predate the field
+    column, _, line = training_clock(old)
+    assert column == "train_s" and "wall time less their evaluations" in line

@@ -18,6 +18,7 @@ from mp1bench.train import Trainer
 TIMING = (
     "eval_s",
     "wall_s",
+    "train_cpu_s",
     "infer_ms_median",
     "infer_ms_mean",
     "infer_ms_iqr",
@@ -118,3 +119,30 @@ def test_checkpoints_also_follow_the_wall_clock(spec, tmp_path, monkeypatch):
     monkeypatch.setattr("mp1bench.train.trainer.time.perf_counter", lambda: next(clock))
     Trainer(spec, tmp_path / "by-time", data, runtime=["ckpt_every_min=30"], progress=False)()
     assert saved == [0, 1, 2, 3, 4]  # each epoch is more than 30 minutes after the last save
+
+
+def test_evaluations_count_the_training_cpu_time_across_a_resume(spec, tmp_path, monkeypatch):
+    """train_cpu_s counts only training epochs' CPU time (not evaluations, not pauses) and
+    carries over a checkpoint; resumed from a checkpoint without it, a run claims none."""
+    clock = iter(range(10**6))  # every read of the CPU clock is one second later
+    monkeypatch.setattr("time.process_time", lambda: float(next(clock)))
+    root, data = tmp_path / "r", tmp_path / "data"
+    with monkeypatch.context() as m:
+        _kill_at(m, "after checkpoint")
+        with pytest.raises(Killed):
+            Trainer(spec, root, data, progress=False)()
+    Trainer(spec, root, data, progress=False)()
+    run = RunDir.of(spec.run_id, root)
+    assert [(r["epoch"], r["train_cpu_s"]) for r in run.read_evals()] == [(0, 1), (2, 3), (4, 5)]
+
+    old = tmp_path / "old"
+    with monkeypatch.context() as m:
+        _kill_at(m, "after checkpoint")
+        with pytest.raises(Killed):
+            Trainer(spec, old, data, progress=False)()
+    run = RunDir.of(spec.run_id, old)
+    state = torch.load(run.ckpt, weights_only=False)
+    del state["train_cpu_s"]  # a checkpoint written before the field existed
+    run.save_checkpoint(state)
+    Trainer(spec, old, data, progress=False)()
+    assert ["train_cpu_s" in r for r in run.read_evals()] == [True, True, False]

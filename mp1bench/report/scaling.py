@@ -186,27 +186,27 @@ def _first_group(points: pd.DataFrame) -> str:
 
 
 def headline_table(points: pd.DataFrame, methods: list[str], budgets=BUDGETS) -> pd.DataFrame:
-    """Return per method of the first group its mean success (%) over the tasks evaluated at
-    each step budget ("(k tasks)" when not every task has reached it; * if part-way)."""
+    """Return per method of the first group its mean success (%) at each step budget over the
+    tasks every method has reached it on (a mean over other tasks would compare the tasks,
+    not the methods): "(k of n tasks)" when that is not every task, "—" when no task is
+    common yet; * if part-way."""
     first = points[points.group == _first_group(points)]
     cur = curves(first, "step")
     n_tasks = first.task.nunique()
-    rows = []
-    for method in methods:
-        m = cur[cur.method == method]
-        if m.empty:
-            continue
-        row: dict[str, Any] = {"Method": label(method)}
-        for b in budgets:
-            near = m[(m.step - b).abs() <= 0.1 * b]
-            if near.empty:
+    shown = [m for m in methods if (cur.method == m).any()]
+    rows: list[dict[str, Any]] = [{"Method": label(m)} for m in shown]
+    for b in budgets:
+        near = cur[cur.method.isin(shown) & ((cur.step - b).abs() <= 0.1 * b)]
+        common = set.intersection(*(set(near.task[near.method == m]) for m in shown))
+        for row, method in zip(rows, shown):
+            m = near[(near.method == method) & near.task.isin(common)]
+            if not common:
                 row[f"~{b // 1000}k steps"] = "—"
                 continue
-            text = f"{near['mean'].mean():.1f}" + ("*" if near.partial.any() else "")
-            if near.task.nunique() < n_tasks:
-                text += f" ({near.task.nunique()} of {n_tasks} tasks)"
+            text = f"{m['mean'].mean():.1f}" + ("*" if m.partial.any() else "")
+            if len(common) < n_tasks:
+                text += f" ({len(common)} of {n_tasks} tasks)"
             row[f"~{b // 1000}k steps"] = text
-        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -440,7 +440,11 @@ def build_scaling_report(job: ReportJob) -> Path:
     head = headline_table(points, [reference, *others])
     if len(head):  # what the README shows (scripts/readme_results.py)
         tb.write_table(
-            head, "headline", f"Mean success over the {_first_group(points)} tasks. {prov}", tdir
+            head,
+            "headline",
+            f"Mean success over the {_first_group(points)} tasks that every method has reached "
+            f"each budget on. {prov}",
+            tdir,
         )
     tables = {
         "budgets": (

@@ -16,6 +16,7 @@ from mp1bench.report.scaling import (
     budget_table,
     curves,
     eval_points,
+    headline_table,
     reach_table,
     training_clock,
 )
@@ -124,3 +125,16 @@ def test_the_time_figure_falls_back_to_wall_time_when_a_record_lacks_cpu_time():
     old = cpu.assign(train_cpu_s=[8.0, float("nan")])  # one run's records predate the field
     column, _, line = training_clock(old)
     assert column == "train_s" and "wall time less their evaluations" in line
+
+
+def test_the_headline_compares_the_methods_on_the_tasks_both_have_reached():
+    import pandas as pd
+
+    rows = [  # dp3 has finished assembly and push; mp1 only assembly
+        {"group": "curves", "method": m, "task": t, "seed": 0, "state": "done", "epoch": 15,
+         "step": 1008.0, "success_rate": r, "k": 20 * r, "n": 20}
+        for m, t, r in (("mp1", "assembly", 0.4), ("dp3", "assembly", 0.8), ("dp3", "push", 0.2))
+    ]  # fmt: skip
+    head = headline_table(pd.DataFrame(rows), ["mp1", "dp3"], budgets=(1000, 2000))
+    assert head["~1k steps"].tolist() == ["40.0 (1 of 2 tasks)", "80.0 (1 of 2 tasks)"]
+    assert head["~2k steps"].tolist() == ["—", "—"]

@@ -47,7 +47,7 @@ table1 ablations curves: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SWEEP_ARGS)
 	$(if $(DRY_RUN),,$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE))
 
-# The scaling experiment (the cpu profile trained 15x longer, ~40 single-thread hours in all):
+# The scaling experiment (the cpu profile trained 15x longer, ~65 single-thread hours for its 48 runs):
 # `make scaling` builds its report from the records there are (committed or not), training
 # nothing; `make scaling-sweep` runs what is left, in the order that answers it soonest
 # (scripts/scaling.sh; start it twice for two workers), then the report.

@@ -144,11 +144,12 @@ def _result(handle) -> dict:
 
 def _print_status(exp, results) -> int:
     from mp1bench.records.layout import no_records_note
-    from mp1bench.runner.status import describe, job_state
+    from mp1bench.runner.status import describe, job_state, with_time_left
 
     if note := no_records_note(results):
         print(f"note: {note}", file=sys.stderr)
     rows = [job_state(j, results) for j in exp.jobs]
+    with_time_left(exp.jobs, rows, results)
     print(f"{'group':12s} {'variant':18s} {'method':11s} {'task':22s} seed {'run_id':12s} state")
     for r in rows:
         extra = describe(r)

@@ -125,6 +125,24 @@ def estimate(jobs: Iterable[Any], cal: Calibration, windows_per_demo: int = 200)
     return {"per_method": per, "total": total, "uncalibrated": sorted(missing)}
 
 
+def time_left(job: Any, state: Mapping[str, Any], cal: Calibration) -> float | None:
+    """Return the hours an unfinished training run still needs at this machine's calibrated
+    pace: the estimate of its epochs after `state["epoch"]` (the last it has logged, of
+    `state["epochs"]`) and of its evaluations not yet recorded; None when it has not
+    started an epoch or its method has no calibration."""
+    if "epoch" not in state or job.runtime:
+        return None
+    cost = estimate([job], cal)
+    row = cost["per_method"].get(job.spec.method)
+    if row is None:
+        return None
+    epochs = int(state["epochs"]) + 1  # epochs 0 .. state["epochs"]
+    train = row["train_h"] * max(0, epochs - 1 - int(state["epoch"])) / epochs
+    expected = max(1, int(state.get("expected", 1)))
+    evals = row["eval_h"] * max(0, expected - int(state.get("evals", 0))) / expected
+    return train + evals
+
+
 def format_estimate(cost: dict, cal: Calibration, unit: str = "single-thread hours") -> str:
     """Return the lines `sweep --dry-run` prints for an estimate() in `unit`."""
     lines = [f"cost ({unit}, calibrated on {cal.runs} finished runs here):"]

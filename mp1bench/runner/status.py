@@ -60,12 +60,31 @@ def describe(state: dict[str, Any]) -> str:
         parts.append(f"evaluations {state['evals']}/{state['expected']}")
         if "last_step" in state:
             parts.append(f"last at step {state['last_step'] or 0:,}: {state['last_success']:.2f}")
+        if state.get("left_h") is not None:
+            parts.append(f"about {_duration(state['left_h'])} left at this machine's pace")
     elif state.get("missing"):
         lost = ", ".join(map(str, state["missing"]))
         parts.append(f"INCOMPLETE: no evaluation of epochs {lost}; not scored, retrain it")
     if "error" in state:
         parts.append(str(state["error"]))
     return ", ".join(parts)
+
+
+def _duration(hours: float) -> str:
+    return f"{hours * 60:.0f} min" if hours < 1 else f"{hours:.1f} h"
+
+
+def with_time_left(jobs: list[Job], rows: list[dict[str, Any]], results: str | Path | None) -> None:
+    """Add "left_h" (runner.cost.time_left) to the rows of unfinished runs that have trained
+    an epoch, calibrating on this machine's finished runs only if there is one."""
+    from mp1bench.runner.cost import calibrate, time_left
+
+    unfinished = [(j, r) for j, r in zip(jobs, rows) if "epoch" in r and r["state"] != "done"]
+    if not unfinished:
+        return
+    cal = calibrate(results)
+    for job, row in unfinished:
+        row["left_h"] = time_left(job, row, cal)
 
 
 def pending(jobs: list[Job], results: str | Path | None) -> list[Job]:

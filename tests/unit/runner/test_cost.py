@@ -6,7 +6,7 @@ import pytest
 
 from mp1bench.profiles import resolve
 from mp1bench.runner import Job
-from mp1bench.runner.cost import calibrate, estimate
+from mp1bench.runner.cost import calibrate, estimate, time_left
 
 
 def write_run(root, name, method, task, wall_s, steps, evals):
@@ -37,3 +37,21 @@ def test_calibrated_estimate_reproduces_the_records(tmp_path):
     assert row["eval_h"] == pytest.approx(episodes * 100 * 0.05 / 3600)
     dp3 = resolve("dp3", "door-open", 0, "cpu")[0]
     assert estimate([Job(dp3, "main", "default")], cal)["uncalibrated"] == ["dp3"]
+
+
+def test_time_left_counts_the_epochs_and_evaluations_still_to_come(tmp_path):
+    evals = [{"eval_s": 10.0, "steps": [100, 100]}, {"eval_s": 10.0, "steps": [150, 50]}]
+    write_run(tmp_path, "a", "mp1", "door-open", 100.0, 1000, evals)
+    cal = calibrate(tmp_path)
+    job = Job(resolve("mp1", "door-open", 0, "cpu")[0], "main", "default")
+    whole = estimate([job], cal)["per_method"]["mp1"]
+    epochs = job.spec.train["epochs"]  # the last epoch's index
+    start = {"epoch": -1, "epochs": epochs, "evals": 0, "expected": 6}
+    assert time_left(job, start, cal) == pytest.approx(whole["total_h"])
+    half = {"epoch": (epochs + 1) // 2 - 1, "epochs": epochs, "evals": 3, "expected": 6}
+    assert time_left(job, half, cal) == pytest.approx(whole["total_h"] / 2)
+    end = {"epoch": epochs, "epochs": epochs, "evals": 6, "expected": 6}
+    assert time_left(job, end, cal) == 0
+    assert time_left(job, {"evals": 0, "expected": 6}, cal) is None  # no epoch trained yet
+    dp3 = Job(resolve("dp3", "door-open", 0, "cpu")[0], "main", "default")
+    assert time_left(dp3, start, cal) is None  # no finished DP3 run to calibrate on

@@ -15,6 +15,9 @@ def test_a_part_way_run_shows_its_evaluations_and_a_done_one_its_score():
     assert describe(partial) == "evaluations 10/14, last at step 6,048: 0.85"
     trained = {**partial, "epoch": 101, "epochs": 239}  # the training log is ahead of the evals
     assert describe(trained) == "epoch 101/239, evaluations 10/14, last at step 6,048: 0.85"
+    soon = describe({**trained, "left_h": 0.25})
+    assert soon.endswith("0.85, about 15 min left at this machine's pace")
+    assert describe({**trained, "left_h": 1.42}).endswith("about 1.4 h left at this machine's pace")
     done = {"state": "done", "evals": 6, "expected": 6, "success": 0.74, "missing": []}
     assert describe(done) == "top-5 0.74"
 

@@ -67,6 +67,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         from mp1bench.runner.cost import describe
 
         print(describe(exp.profile, todo, args.results))
+        if line := _running_line(exp.jobs, args.results):
+            print(line)
         return 0
     if not todo:
         return 0
@@ -140,6 +142,22 @@ def _result(handle) -> dict:
         return handle.result()
     except Exception as exc:  # UncompletedJobError for a cancelled or killed task
         return {"run_id": str(handle.job_id), "status": "failed", "error": str(exc).splitlines()[0]}
+
+
+def _running_line(jobs: list, results) -> str:
+    """Return the dry run's line on the runs training now (not in its estimate): how many
+    and about how long they have left; "" when none is."""
+    from mp1bench.runner.status import job_state, with_time_left
+
+    train = list({j.spec.run_id: j for j in jobs if not j.runtime}.values())
+    rows = [job_state(j, results) for j in train]
+    running = [(j, r) for j, r in zip(train, rows) if r["state"] == "running"]
+    if not running:
+        return ""
+    with_time_left([j for j, _ in running], [r for _, r in running], results)
+    left = [r["left_h"] for _, r in running if r.get("left_h") is not None]
+    hours = f": about {sum(left):.1f} single-thread hours left" if left else ""
+    return f"{len(running)} runs training now (not in the estimate){hours}"
 
 
 def _print_status(exp, results) -> int:

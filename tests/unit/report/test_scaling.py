@@ -11,6 +11,7 @@ import pytest
 from mp1bench.cli import main
 from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
+from mp1bench.records.lock import run_lock
 from mp1bench.report import build_report
 from mp1bench.report.scaling import (
     budget_table,
@@ -83,6 +84,9 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
     assert main(["status", str(exp), "--results", str(root)]) == 0
     out = capsys.readouterr().out
     assert re.search(rf"{part} partial epoch \d+/4, evaluations 2/4, last at step", out), out
+    with run_lock(RunDir.of(part, root).weights):  # as while a worker trains it
+        assert main(["sweep", str(exp), "--results", str(root), "--dry-run"]) == 0
+    assert "1 runs training now (not in the estimate)" in capsys.readouterr().out
     # the report draws both and says which is part-way
     report = build_report(str(exp), root, root / "rep")
     text = report.read_text()

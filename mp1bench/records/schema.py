@@ -146,6 +146,7 @@ class Summary:
     infer_ms_median: float = NAN
     nfe: int | None = None
     wall_s: float = NAN
+    train_cpu_s: float | None = None  # CPU seconds of the training epochs (None: not counted)
     variants_s: float = 0.0
     n_params: int | None = None
     demo_digest: str = ""
@@ -171,7 +172,7 @@ class Summary:
         for key in ("seed", "epochs", "steps", "eval_episodes", "top5_mean", "final", "best"):
             if _number(rec, key, where) is None:
                 raise UserError(f"{where}: {key} is null; the record is corrupt")
-        for key in ("infer_ms_median", "nfe", "wall_s", "variants_s", "n_params"):
+        for key in ("infer_ms_median", "nfe", "wall_s", "train_cpu_s", "variants_s", "n_params"):
             _number(rec, key, where)
         known = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in rec.items() if k in known}

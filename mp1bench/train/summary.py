@@ -14,7 +14,9 @@ from mp1bench.profiles import load_profile
 from mp1bench.records import SCHEMA, Summary, protocols
 
 
-def run_summary(trainer: Any, model: torch.nn.Module, step: int, wall: float) -> Summary:
+def run_summary(
+    trainer: Any, model: torch.nn.Module, step: int, wall: float, train_cpu: float | None = None
+) -> Summary:
     """Return the summary (less the variants) of `trainer`'s finished run: what ran, its
     evaluations and scores, its cost and where it ran. Raises RuntimeError if an evaluation
     its config implies is not recorded (a run is never summarised as whole without it)."""
@@ -47,6 +49,7 @@ def run_summary(trainer: Any, model: torch.nn.Module, step: int, wall: float) ->
             "demo_digest": trainer.demo_digest,
             "n_params": sum(p.numel() for p in model.parameters()),
             "wall_s": wall,
+            "train_cpu_s": train_cpu,
             "device": str(trainer.device),
             "precision": trainer.cfg.precision,
             "where": where(),

@@ -221,7 +221,7 @@ class Trainer:
             bar.close()
             loop.logger.close()
             close_envs(loop.envs)
-        return self._finish(loop.ema.model, loop.step, loop.wall())
+        return self._finish(loop.ema.model, loop.step, loop.wall(), loop.train_cpu_s)
 
     def _start_loop(self, stop: Mapping[str, Any] | None = None) -> Loop:
         """Return the loop at its start: fresh, or resumed from the run's checkpoint (its
@@ -331,13 +331,15 @@ class Trainer:
             )
         return True
 
-    def _finish(self, model: torch.nn.Module, step: int, wall: float) -> dict[str, Any]:
+    def _finish(
+        self, model: torch.nn.Module, step: int, wall: float, train_cpu: float | None = None
+    ) -> dict[str, Any]:
         """Evaluate the inference-only variants, write final.pt and summary.json, drop the
         checkpoint; return the summary."""
         started = time.perf_counter()
         variants = evaluate_variants(self.records, model, self.pcfg, self.evaluator, self.variants)
         summary = dataclasses.replace(
-            run_summary(self, model, step, wall),
+            run_summary(self, model, step, wall, train_cpu),
             variants=tuple(variants),
             variants_s=time.perf_counter() - started,  # not in wall_s: the variants' evals
         )

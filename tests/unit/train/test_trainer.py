@@ -134,6 +134,7 @@ def test_evaluations_count_the_training_cpu_time_across_a_resume(spec, tmp_path,
     Trainer(spec, root, data, progress=False)()
     run = RunDir.of(spec.run_id, root)
     assert [(r["epoch"], r["train_cpu_s"]) for r in run.read_evals()] == [(0, 1), (2, 3), (4, 5)]
+    assert read_json(run.summary)["train_cpu_s"] == 5  # the run's five epochs, one second each
 
     old = tmp_path / "old"
     with monkeypatch.context() as m:
@@ -146,3 +147,4 @@ def test_evaluations_count_the_training_cpu_time_across_a_resume(spec, tmp_path,
     run.save_checkpoint(state)
     Trainer(spec, old, data, progress=False)()
     assert ["train_cpu_s" in r for r in run.read_evals()] == [True, True, False]
+    assert read_json(run.summary)["train_cpu_s"] is None

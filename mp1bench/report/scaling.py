@@ -339,23 +339,38 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
 
 def _budget_meaning(points: pd.DataFrame, reference: str, other: str) -> str:
     """Return what a catch-up after the cpu budget means for the cpu Table 1 and its budget,
-    on the tasks measured: their gap at the cpu budget is one of budget, and the step by which
-    the reference had reached the other on each of them (when it has on each)."""
+    on the tasks measured: their gap at the cpu budget is one of budget, the step by which the
+    reference had first reached the other on each of them, and the step from which it stays
+    at or above it on each (a first reach can be one noisy evaluation)."""
     r, o = label(reference), label(other)
-    reached = reach_table(points, reference, [other])["first step reached"]
+    table = reach_table(points, reference, [other])
+    reached, stays = table["first step reached"], table["ahead from step"]
     where = "this task" if len(reached) == 1 else f"these {len(reached)} tasks"
     text = (
         f"; so on {where} the cpu Table 1's gap is one of budget: at {CPU_BUDGET:,} steps {r} "
         "is still learning"
     )
     steps = [int(v) for v in reached if not isinstance(v, str)]
+    held = [int(v) for v in stays if not isinstance(v, str)]
     if steps and len(steps) == len(reached):
         most = max(steps)
-        text += (
-            f", and it had reached {o} by {most:,} steps ({most / CPU_BUDGET:.0f}x the cpu "
-            f"budget): a cpu profile meant to rank the two needs at least that many steps"
-        )
+        text += f", it first reached {o} by {most:,} steps ({_times(most)} the cpu budget)"
+        if held and len(held) == len(stays):
+            last = max(held)
+            text += (
+                f" and stays at or above it from {last:,} steps ({_times(last)}) "
+                f"on every task: a cpu profile meant to rank the two needs about that many "
+                "steps"
+            )
+        else:
+            text += f", but ends below {o} on some task"
     return text
+
+
+def _times(steps: int) -> str:
+    """Return `steps` as a multiple of the cpu profile's budget ("15x", "0.25x")."""
+    x = steps / CPU_BUDGET
+    return f"{x:.0f}x" if x >= 1 else f"{x:.2g}x"
 
 
 def _tasks(n: int) -> str:

@@ -114,7 +114,16 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     assert "caught up" in text and "still under way" not in text
     # MP1 behind at the cpu budget and level at the end: the order is the budget's
     assert "so on this task the cpu Table 1's gap is one of budget" in text
-    assert "reached DP3 by 15,120 steps (15x the cpu budget)" in text
+    assert "first reached DP3 by 15,120 steps (15x the cpu budget)" in text
+    assert "stays at or above it from 15,120 steps (15x) on every task" in text
+    blip = [  # MP1 level with DP3 once at step 252 (one noisy evaluation), behind, then level
+        {"group": "curves", "method": m, "task": "assembly", "seed": 0, "state": "done",
+         "epoch": e, "step": 63.0 * (e + 1), "success_rate": r, "k": 20 * r, "n": 20}
+        for m, rates in (("mp1", (0.3, 0.4, 0.9)), ("dp3", (0.3, 0.85, 0.9)))
+        for e, r in zip((3, 15, 239), rates)
+    ]  # fmt: skip
+    (text, _) = summary_lines(pd.DataFrame(blip), "mp1", "dp3")
+    assert "first reached DP3 by 252 steps" in text and "from 15,120 steps (15x)" in text
     level = points.assign(success_rate=lambda d: d.success_rate.where(d.epoch != 15, 0.9))
     assert "gap is one of budget" not in summary_lines(level, "mp1", "dp3")[0]  # no gap at 1k
     partial = points.assign(state=lambda d: d.state.where(d.method != "dp3", "partial"))

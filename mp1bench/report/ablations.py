@@ -46,6 +46,7 @@ class Comparison:
     hi: float = math.nan
     poi: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     seeds: int = 0
+    levels: tuple[float, float] = (math.nan, math.nan)  # mean success of X and of Y, %
 
     @property
     def interval(self) -> bool:
@@ -108,7 +109,9 @@ def compare(
         poi = stats.probability_of_improvement(mx, my)
     elif n >= agg.MIN_TASKS_TO_RESAMPLE:
         poi = stats.task_bootstrap_poi(mx, my)
-    found = (tuple(common), tuple(diffs), mean, lo, hi, poi, seeds)
+    levels = (100 * float(np.mean([r.mean() for r in rows_x])),
+              100 * float(np.mean([r.mean() for r in rows_y])))  # fmt: skip
+    found = (tuple(common), tuple(diffs), mean, lo, hi, poi, seeds, levels)
     return Comparison(kind, name, claim, sign, paper_diff, *found)
 
 
@@ -330,7 +333,7 @@ def flow_reading(c: Comparison) -> str:
     if c.lo <= 0 <= c.hi:
         return (
             f"{head} {ours}, an interval that includes 0: {_seed_words(c)} cannot tell the "
-            "readings apart."
+            f"readings apart.{_collapse_size(c, collapse)}"
         )
     which = "the code's reading (ratio = share)" if c.lo > 0 else "the text's reading"
     end = "share 1" if c.lo > 0 else "share 0"
@@ -381,16 +384,75 @@ def _flow_figure(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path | st
     )
 
 
-def _paired_figure(comps: list[Comparison], prov: str, fdir: Path) -> Path | str:
-    shown = [c for c in comps if c.tasks and c.kind in ("dispersive", "cfg_form", "flow_ends")]
+def _paper_diffs(c: Comparison) -> tuple[float | None, ...]:
+    """Return the paper's per-task difference for `c`'s tasks (the dispersive table prints
+    both rows; the other comparisons have none)."""
+    if c.kind != "dispersive":
+        return ()
+    on, off = DISPERSIVE_ROWS["on"], DISPERSIVE_ROWS["off"]
+    out = []
+    for task in c.tasks:
+        a, b = paper.paper_value("dispersive", on, task), paper.paper_value("dispersive", off, task)
+        out.append(a[0] - b[0] if a and b else None)
+    return tuple(out)
+
+
+PAIRED_GROUPS = {"dispersive": "dispersive", "flow_ends": "flow_ratio", "cfg_form": "cfg_form"}
+
+
+def _paired_figure(
+    comps: list[Comparison], tasks: pd.DataFrame, prov: str, fdir: Path
+) -> Path | str:
+    """Draw the per-task differences of the trained two-variant comparisons, each group's
+    tasks in the experiment file's order, the paper's beside where it prints them."""
+    shown = [c for c in comps if c.tasks and c.kind in PAIRED_GROUPS]
     if not shown:
         return "no data (no task has runs of both variants)"
+    panels = []
+    for c in shown:
+        order = dict.fromkeys(tasks[tasks.group == PAIRED_GROUPS[c.kind]].task)
+        rank = {t: i for i, t in enumerate(order)}
+        at = sorted(range(len(c.tasks)), key=lambda i: (rank.get(c.tasks[i], len(rank)), i))
+        pd_ = _paper_diffs(c)
+        panels.append(
+            plots.Paired(
+                c.name,
+                [c.tasks[i] for i in at],
+                [c.diffs[i] for i in at],
+                c.mean,
+                c.lo,
+                c.hi,
+                [pd_[i] for i in at] if pd_ else (),
+            )  # fmt: skip
+        )
     return plots.paired_differences(
-        [(c.name, c.tasks, c.diffs, c.mean, c.lo, c.hi) for c in shown],
+        panels,
         "Per-task differences (points) and their mean with a 95% interval over tasks",
         fdir / "paired.png",
         prov,
     )
+
+
+def _collapse_size(c: Comparison, collapse: float) -> str:
+    """Return a sentence on whether the paper's collapse, of either sign (+ at share 1 under
+    the code's reading, − at share 0 under the text's), lies inside `c`'s interval."""
+    if math.isnan(collapse):
+        return ""
+    inside = [r for r, v in (("code's", collapse), ("text's", -collapse)) if c.lo <= v <= c.hi]
+    if not inside:
+        top = max(c.levels)
+        why = (
+            f", but no end here averages more than {top:.0f}%, so a drop that large cannot "
+            "happen at this scale: the ends' gap, not its size, is what can be compared"
+            if top < collapse
+            else ": neither end collapses here as the paper's does"
+        )
+        return (
+            f" The paper's {collapse:.0f}-point collapse lies outside it at either end "
+            f"(+{collapse:.0f} under the code's reading, −{collapse:.0f} under the text's){why}."
+        )
+    which = "either reading" if len(inside) == 2 else f"the {inside[0]} reading"
+    return f" The paper's {collapse:.0f}-point collapse under {which} lies inside it."
 
 
 def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]) -> list[str]:
@@ -544,7 +606,7 @@ def build_ablations_report(job: ReportJob) -> Path:
         files = ", ".join(f"`tables/{sec.name}.{ext}`" for ext in ("md", "tex", "csv"))
         lines += [f"Files: {files}", ""]
     figures = {
-        "paired differences": _paired_figure(comps, tb.caption_of("", prov), fdir),
+        "paired differences": _paired_figure(comps, tasks, tb.caption_of("", prov), fdir),
         "flow ratio": _flow_figure(df, tasks, fdir),
         "success vs demos": success_vs_demos(df, tasks, fdir),
         "success vs NFE / DDIM steps": success_vs_nfe(df, tasks, fdir),

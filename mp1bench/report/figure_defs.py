@@ -79,6 +79,7 @@ def success_vs_demos(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path 
         "Success vs number of demos",
         fdir / "success_vs_demos.png",
         _sub(df[df.group == "demos"]),
+        logx=True,
     )
 
 

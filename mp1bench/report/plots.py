@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import matplotlib
 
@@ -117,7 +118,8 @@ def sweep_plot(
     beside: Mapping[str, pd.DataFrame] | None = None,
 ) -> Path:
     """Draw mean success (%) against x per method with error bars (columns method, x, mean,
-    std), and each `beside` curve (columns x, mean; e.g. the paper's) dashed."""
+    std), ticked at every measured x, the y axis from 0, and each `beside` curve (columns x,
+    mean; e.g. the paper's) dashed."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
     for method, s in sweep.groupby("method", sort=False):
         yerr = s["std"].fillna(0)
@@ -127,6 +129,12 @@ def sweep_plot(
             ax.plot(s["x"], s["mean"], linestyle="--", marker="x", alpha=0.7, label=name)
     if logx:
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    xs = sorted({float(v) for v in sweep["x"]})
+    ax.set_xticks(xs, [f"{v:g}" for v in xs])  # every measured x, and only those
+    tops = [(sweep["mean"] + sweep["std"].fillna(0)).max()]
+    tops += [s["mean"].max() for s in (beside or {}).values() if len(s)]
+    ax.set_ylim(0, min(105.0, 1.1 * max(tops) + 2))  # from 0: a 0.4-point gap is not the axis
     ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (%)")
     ax.set_title(title)
@@ -248,25 +256,43 @@ def scaling_curves(
     return path
 
 
+class Paired(NamedTuple):
+    """One panel of `paired_differences`: a comparison's per-task differences (points, tasks
+    in the order to draw top to bottom), their mean and interval (low NaN: none), and the
+    paper's per-task difference where it prints one (None elsewhere; empty: nowhere)."""
+
+    name: str
+    tasks: Sequence[str]
+    diffs: Sequence[float]
+    mean: float
+    lo: float
+    hi: float
+    paper: Sequence[float | None] = ()
+
+
 def paired_differences(
-    panels: Sequence[tuple[str, Sequence[str], Sequence[float], float, float, float]],
-    title: str,
-    path: Path,
-    subtitle: str,
+    panels: Sequence[Paired | tuple], title: str, path: Path, subtitle: str
 ) -> Path:
-    """Draw, one panel per comparison (name, tasks, per-task differences, mean, low, high),
-    each task's difference as a dot and the mean with its interval as a bar (no interval when
-    low is NaN), a line at 0."""
+    """Draw, one panel per comparison, each task's difference as a dot (the paper's, where
+    given, as a hollow one on the same row), the mean with its interval as a bar below the
+    tasks (no bar when there is no interval), and a line at 0."""
     fig, axes = plt.subplots(1, len(panels), figsize=FIGSIZE, squeeze=False)
-    for ax, (name, tasks, diffs, mean, lo, hi) in zip(axes[0], panels):
-        ys = list(range(len(tasks)))
-        ax.scatter(diffs, ys, color="tab:blue", zorder=3)
-        ax.set_yticks(ys, list(tasks), fontsize=7)
+    for ax, panel in zip(axes[0], panels):
+        p = Paired(*panel)
+        ys = list(range(len(p.tasks), 0, -1))  # the first task on top, the mean at 0
+        ax.scatter(p.diffs, ys, color="tab:blue", zorder=3, label="ours")
+        papers = [(v, y) for v, y in zip(p.paper, ys) if v is not None]
+        if papers:
+            ax.scatter([v for v, _ in papers], [y for _, y in papers], facecolors="none",
+                       edgecolors="tab:blue", zorder=3, label="the paper's")  # fmt: skip
+        ax.set_yticks([*ys, 0], [*p.tasks, "mean"], fontsize=7)
         ax.axvline(0, color="grey", linewidth=0.8)
-        err = None if lo != lo else [[mean - lo], [hi - mean]]
-        ax.errorbar([mean], [-1], xerr=err, marker="D", color="tab:red", capsize=4)
-        ax.set_ylim(-1.8, len(tasks) - 0.4)
-        ax.set_title(name, fontsize=9)
-        ax.set_xlabel("difference (points); red: mean over tasks")
+        err = None if p.lo != p.lo else [[p.mean - p.lo], [p.hi - p.mean]]
+        what = "mean, 95% interval" if err else "mean (too few tasks for an interval)"
+        ax.errorbar([p.mean], [0], xerr=err, marker="D", color="tab:red", capsize=4, label=what)
+        ax.set_ylim(-0.8, len(p.tasks) + 0.6)
+        ax.set_title(p.name, fontsize=9)
+        ax.set_xlabel("difference (points)")
+        ax.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=10)
     return _save(fig, path, subtitle)

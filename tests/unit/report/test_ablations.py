@@ -2,6 +2,7 @@
 that equal the records' numbers, verdicts that follow the interval, and one line for a
 comparison without runs."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -171,5 +172,12 @@ def test_the_flow_reading_follows_the_measured_ends():
     assert "no collapse like the paper's 70 points" in flow_reading(_comp(1.0, 8.0))
     assert "the text's reading" in flow_reading(_comp(-40.0, -10.0))
     assert "cannot tell the readings apart" in flow_reading(_comp(-10.0, 40.0))
+    assert "outside it at either end" in flow_reading(_comp(-10.0, 40.0))  # 70 is neither
+    low = dataclasses.replace(_comp(-10.0, 40.0), kind="flow_ends", levels=(19.0, 11.0))
+    assert "cannot happen at this scale" in flow_reading(low)  # 19%: no room to fall 70
+    high = dataclasses.replace(low, levels=(90.0, 85.0))
+    assert "neither end collapses here" in flow_reading(high)
+    assert "under the code's reading lies inside" in flow_reading(_comp(-10.0, 80.0))
+    assert "under either reading lies inside" in flow_reading(_comp(-75.0, 80.0))
     few = Comparison("flow_ends", "ends", "", 0, tasks=("a", "b"), diffs=(5.0, 6.0), mean=5.5)
     assert "too few for an interval" in flow_reading(few)

@@ -43,9 +43,15 @@ demo: $(STAMP)
 	$(VENV)/bin/mp1bench sweep mini --jobs 2
 	$(VENV)/bin/mp1bench report mini
 
-table1 ablations curves: $(STAMP)
+table1 curves: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SWEEP_ARGS)
 	$(if $(DRY_RUN),,$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE))
+
+# The ablations report from the records there are (committed or not), training nothing: seed 0
+# unless SEEDS says otherwise (the committed cpu report is seed 0's; its 210 runs of three seeds
+# are about 22 single-thread hours). `make ablations-sweep` trains what it lacks.
+ablations: $(STAMP)
+	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) --seeds $(or $(SEEDS),0) --out results/ablations_$(PROFILE)
 
 # The scaling experiment (the cpu profile trained 15x longer, ~65 single-thread hours for its 48 runs):
 # `make scaling` builds its report from the records there are (committed or not), training
@@ -60,7 +66,7 @@ scaling-sweep: $(STAMP)
 
 # The ablations' training runs in the order that settles the paper's claims soonest (dispersive
 # loss, flow ratio, CFG form, demos; scripts/ablations.sh, start it twice for two workers), then
-# the report; `make ablations` runs the same sweep in the grid's order.
+# the report.
 ablations-sweep: $(STAMP)
 ifdef DRY_RUN
 	$(VENV)/bin/mp1bench sweep ablations --profile $(PROFILE) $(SWEEP_ARGS)

@@ -1,6 +1,6 @@
 """The ablations report: the paper's trained ablations (dispersive loss, flow ratio, number of
 demos, CFG form) and the inference-only NFE / DDIM sweeps, each beside what the paper says,
-with paired differences over tasks (a bootstrap interval and a probability of improvement)
+with paired differences over tasks (a Student-t interval and a probability of improvement)
 and a summary that says, per claim, whether the runs support it, contradict it or cannot
 settle it. Only the experiment's own tables: no Table 1, no inference table."""
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 import importlib.util
 import re
 import shlex
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -57,3 +59,23 @@ def test_every_command_in_the_readme_exists():
             assert all("=" in e and not e.startswith("-") for e in extra), (line, extra)
         elif words[0] == "make":
             assert words[1] in targets, line
+
+
+@pytest.mark.parametrize("target", ["scaling", "ablations"])
+def test_the_report_targets_train_nothing(target):
+    """`make scaling` / `make ablations` rebuild a report from the records (what the README and
+    the table1 report send a newcomer to); only their `-sweep` twins train."""
+    if shutil.which("make") is None:
+        pytest.skip("no make on this machine")
+    shown = subprocess.run(
+        ["make", "-n", target],  # -n: print the recipes, run nothing
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout.splitlines()  # fmt: skip
+    runs = [ln for ln in shown if "mp1bench " in ln]
+    assert runs and all(" report " in ln and " sweep " not in ln for ln in runs), shown
+    assert not any("scripts/" in ln for ln in shown), shown
+    sweep = subprocess.run(
+        ["make", "-n", f"{target}-sweep"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    assert f"scripts/{target}.sh" in sweep

@@ -246,8 +246,9 @@ def _generate_locked(
             raise UserError(f"demo store {path} is stale ({reason}); import it again")
         log.warning("demo store %s is stale (%s); regenerating it", path, reason)
         _remove_store(path)
+    start = _from_sibling(suite, info, path, n, points, seed)
     episodes, kept, steps, tried = _expert_episodes(
-        suite, info, task, n, points, seed, progress, stop
+        suite, info, task, n, points, seed, progress, stop, start
     )
     if len(episodes) < n:
         raise UserError(
@@ -266,6 +267,54 @@ def _generate_locked(
     return write_store(path, episodes, attrs)
 
 
+Episodes = tuple[list[dict[str, np.ndarray]], list[int], list[int], list[int]]
+
+
+def _from_sibling(
+    suite: Any, info: Any, path: Path, n: int, points: int, seed: int
+) -> Episodes | None:
+    """Return the attempts of the n-demo set that a store of the same task, points and seed
+    but another count already holds (kept episodes, their seeds, success steps, seeds tried),
+    or None when there is no such store of this generator's.
+
+    A demo episode depends only on its env seed (each attempt starts from
+    `env.reset(seed=...)`, the planner seeded from it), and attempts run in a fixed order, so
+    the first k kept episodes of an m-demo set are the k-demo set for any k <= m: a larger
+    store gives the whole set (when its n-th keep came within the 3n + 10 attempts the n-demo
+    set may make), a smaller one its start, and generation goes on from the next attempt.
+    The store written is then the one generating from scratch writes (same digest)."""
+    best: tuple[int, Path] | None = None
+    for other in path.parent.glob(f"n*_{path.name.split('_', 1)[1]}"):
+        head = other.name.split("_", 1)[0][1:]
+        if other == path or not head.isdigit() or int(head) == n:
+            continue
+        m = int(head)
+        better = best is None or (m > n and (best[0] < n or m < best[0])) or (best[0] < m < n)
+        best = (m, other) if better else best
+    if best is None:
+        return None
+    m, other = best
+    try:
+        if _reusable(suite, info, other, m, points) is not None:  # stale: not today's demos
+            return None
+        store = read_store(other)
+        attrs = store.attrs
+        kept, steps, tried = attrs["seeds"], attrs["success_steps"], attrs["attempted_seeds"]
+    except (UserError, OSError, KeyError, ValueError):  # unreadable or not ours: generate
+        return None
+    if attrs.get("generator") != "mp1bench.data.demos" or attrs.get("base_seed") != seed:
+        return None
+    if tried != [demo_seed(seed, a) for a in range(len(tried))] or len(kept) != m:
+        return None
+    k = min(n, m)
+    through = tried.index(kept[k - 1]) + 1  # attempts up to the k-th keep
+    if k == n and through > 3 * n + 10:  # generating n would have given up first
+        return None
+    episodes = [{key: np.array(v) for key, v in store.episode(i).items()} for i in range(k)]
+    log.info("demos %s: the first %d episodes from %s", path.name, k, other.name)
+    return episodes, list(kept[:k]), list(steps[:k]), list(tried[: through if k == n else None])
+
+
 def _expert_episodes(
     suite: Any,
     info: Any,
@@ -275,19 +324,21 @@ def _expert_episodes(
     seed: int,
     progress: bool,
     stop: Mapping[str, Any] | None = None,
-) -> tuple[list[dict[str, np.ndarray]], list[int], list[int], list[int]]:
-    """Roll the expert on demo seeds until n episodes are kept or 3n + 10 are tried; return
-    (kept episodes, their seeds, their success-step counts, every seed tried). Raises
-    DemosStopped when `stop` is set before an episode."""
+    start: Episodes | None = None,
+) -> Episodes:
+    """Roll the expert on demo seeds until n episodes are kept or 3n + 10 are tried, going on
+    from `start`'s attempts when given; return (kept episodes, their seeds, their
+    success-step counts, every seed tried). Raises DemosStopped when `stop` is set before an
+    episode."""
+    episodes, kept, steps, tried = start or ([], [], [], [])
+    if len(episodes) == n:
+        return episodes, kept, steps, tried
     env = suite.make_env(task, demo_seed(seed, 0), points)
     expert = suite.expert(task)
-    episodes: list[dict[str, np.ndarray]] = []
-    kept: list[int] = []
-    steps: list[int] = []
-    tried: list[int] = []
-    bar = tqdm(total=n, desc=f"demos {task}", unit="ep", disable=not progress)
+    bar = tqdm(total=n, initial=len(episodes), desc=f"demos {task}", unit="ep",
+               disable=not progress)  # fmt: skip
     try:
-        for attempt in range(3 * n + 10):
+        for attempt in range(len(tried), 3 * n + 10):
             if len(episodes) == n:
                 break
             if stop:

@@ -85,3 +85,51 @@ def test_a_stop_signal_or_bad_sizes_write_nothing(fake_suite, tmp_path):
     assert not demos.demo_path("fake", "fake-reach", 2, 16, 0, tmp_path).exists()
     with pytest.raises(UserError, match="need n >= 1"):
         demos.generate_demos("fake-reach", 0, 16, 0, tmp_path, progress=False)
+
+
+def _rejecting(monkeypatch, reject):
+    """Make the fake expert fail on the env seeds `reject` picks; return the seeds rolled."""
+    rolled, real = [], demos.record_episode
+
+    def record(env, expert, env_seed, length, on_step=None):
+        rolled.append(env_seed)
+        episode, successes, last = real(env, expert, env_seed, length, on_step)
+        return (episode, 0, False) if reject(env_seed) else (episode, successes, last)
+
+    monkeypatch.setattr(demos, "record_episode", record)
+    return rolled
+
+
+def _same(a, b):
+    sa, sb = read_store(a), read_store(b)
+    keys = ("seeds", "attempted_seeds", "success_steps")
+    return sa.digest() == sb.digest() and all(sa.attrs[k] == sb.attrs[k] for k in keys)
+
+
+def test_a_demo_set_is_cut_from_a_larger_one_or_grown_from_a_smaller_one(
+    fake_suite, tmp_path, monkeypatch
+):
+    """2 or 5 demos are the first episodes of the 10-demo set, so they are read from it, and
+    20 go on from it: each store is the one generating from scratch writes."""
+    rolled = _rejecting(monkeypatch, lambda s: s % 6 == 2)  # attempts 1, 4, 7, ... fail
+    gen = lambda n, root: demos.generate_demos("fake-reach", n, 16, 0, root, progress=False)  # noqa: E731
+    fresh = {n: gen(n, tmp_path / "fresh") for n in (3, 5, 7)}
+    rolled.clear()
+    five = gen(5, tmp_path / "b")
+    assert len(rolled) == len(read_store(five).attrs["attempted_seeds"]) == 7
+    rolled.clear()
+    assert _same(gen(3, tmp_path / "b"), fresh[3]) and rolled == []  # cut: nothing rolled
+    assert _same(gen(7, tmp_path / "b"), fresh[7])  # grown from the 5-demo set ...
+    assert rolled == [demos.demo_seed(0, a) for a in range(7, 10)]  # ... from attempt 7 on
+
+
+def test_a_larger_set_never_rescues_a_count_that_generation_gives_up_on(
+    fake_suite, tmp_path, monkeypatch
+):
+    """One demo may take 3 * 1 + 10 = 13 attempts; a 2-demo set whose first keep came at
+    attempt 13 does not make one out of it."""
+    _rejecting(monkeypatch, lambda s: s < demos.demo_seed(0, 13))
+    demos.generate_demos("fake-reach", 2, 16, 0, tmp_path, progress=False)
+    with pytest.raises(UserError, match="only 0 of 13"):
+        demos.generate_demos("fake-reach", 1, 16, 0, tmp_path, progress=False)
+    assert not demos.demo_path("fake", "fake-reach", 1, 16, 0, tmp_path).exists()

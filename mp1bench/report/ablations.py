@@ -468,6 +468,15 @@ def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
         f"{', '.join(map(str, eps)) or '-'} episodes per evaluation); each group's default "
         "variant is the plain training run, shared with Table 1.",
     ]
+    prov = agg.provenance(done) if len(done) else {"profiles": [], "epochs": []}
+    if any(tb.is_reduced(p) for p in prov["profiles"]):
+        lines.append(
+            f"- Scale: the {', '.join(map(str, prov['profiles']))} profile trains "
+            f"{', '.join(map(str, prov['epochs']))} epochs, a fraction of the paper's, and the "
+            "scaling report (`make scaling`) finds MP1 still improving well past the cpu "
+            "profile's budget: an effect measured here is one early in training, which the "
+            "paper's converged runs need not share."
+        )
     for c in comps:
         if c.kind in ("dispersive", "cfg_form", "demos_trend", "steps") and not c.tasks:
             lines.append(f"- {c.name}: no task has runs of both yet.")

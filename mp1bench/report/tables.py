@@ -49,12 +49,12 @@ def caption_of(title: str, prov: dict, extra: str = "") -> str:
     parts = [title, extra, src]
     if len(prov.get("seeds") or []) == 1:
         parts.append("One seed: means without ± (a std over seeds needs two or more)")
-    if any(_reduced(p) for p in profiles):
+    if any(is_reduced(p) for p in profiles):
         parts.append(REDUCED.capitalize())
     return ". ".join(p.rstrip(".") for p in parts if p) + "."
 
 
-def _reduced(profile: str) -> bool:
+def is_reduced(profile: str) -> bool:
     """Return whether a profile's numbers are at a reduced scale (unknown profiles are)."""
     try:
         return load_profile(str(profile)).reduced

@@ -82,6 +82,7 @@ def test_the_report_holds_only_its_own_tables_and_figures(report):
     text = path.read_text()
     assert "### Table 1" not in text and "### Table 2" not in text
     assert "- CFG form: learned_null − released: no task has runs of both yet." in text
+    assert "- Scale: the smoke profile trains" in text  # a reduced profile says what it means
 
 
 def test_the_paired_difference_is_the_records_mean_difference(report):

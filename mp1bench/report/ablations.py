@@ -145,13 +145,19 @@ def _paper_mean_difference(table: str, x: str, y: str) -> float | None:
     return float((a[both] - b[both]).mean()) if len(both) else None
 
 
+def _paper_flow_ends() -> tuple[float, float]:
+    """Return the paper's flow-ratio averages at ratio 0 and at ratio 1 (NaN where absent)."""
+    at = [
+        paper.paper_value("flow_ratio", paper.flow_ratio_label(r) or "", "average")
+        for r in (0.0, 1.0)
+    ]
+    return tuple(v[0] if v else math.nan for v in at)  # type: ignore[return-value]
+
+
 def flow_collapse() -> float:
     """Return the paper's flow-ratio collapse: its average at ratio 0 minus at ratio 1."""
-    at = {
-        r: paper.paper_value("flow_ratio", paper.flow_ratio_label(r) or "", "average")
-        for r in (0.0, 1.0)
-    }
-    return at[0.0][0] - at[1.0][0] if at[0.0] and at[1.0] else math.nan
+    at0, at1 = _paper_flow_ends()
+    return at0 - at1
 
 
 def comparisons(df: pd.DataFrame, reference: str | None) -> list[Comparison]:
@@ -343,6 +349,15 @@ def flow_reading(c: Comparison) -> str:
         if size >= collapse / 2
         else f"lower, but no collapse like the paper's {collapse:.0f} points"
     )
+    if max(c.levels) < collapse:  # no end high enough to fall that far: compare the depth
+        up, down = c.levels if c.lo > 0 else c.levels[::-1]
+        p_up, p_down = sorted(_paper_flow_ends(), reverse=True)
+        like = (
+            f"it falls from {up:.0f}% to {down:.0f}%, losing {1 - down / up:.0%} of the higher "
+            f"end's success, where the paper's falls from {p_up:.0f}% to {p_down:.0f}% "
+            f"({1 - p_down / p_up:.0%}); no end here is high enough for a {collapse:.0f}-point "
+            "drop"
+        )
     return f"{head} {ours}: lower at {end}, the direction of {which}; {like}."
 
 

@@ -177,6 +177,9 @@ def test_the_flow_reading_follows_the_measured_ends():
     low = dataclasses.replace(_comp(-10.0, 40.0), kind="flow_ends", levels=(19.0, 11.0))
     assert "cannot happen at this scale" in flow_reading(low)  # 19%: no room to fall 70
     high = dataclasses.replace(low, levels=(90.0, 85.0))
+    settled = dataclasses.replace(low, lo=1.0, hi=20.0, mean=10.0, levels=(18.0, 8.0))
+    assert "falls from 18% to 8%, losing 56% of the higher end's success" in flow_reading(settled)
+    assert "the paper's falls from 73% to 2% (97%)" in flow_reading(settled)
     assert "neither end collapses here" in flow_reading(high)
     assert "under the code's reading lies inside" in flow_reading(_comp(-10.0, 80.0))
     assert "under either reading lies inside" in flow_reading(_comp(-75.0, 80.0))

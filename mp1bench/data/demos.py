@@ -211,12 +211,15 @@ def _exclusive(lock_path: Path) -> Iterator[None]:
         os.close(fd)
 
 
-def _reusable(suite: Any, info: Any, path: Path, n: int, points: int) -> str | None:
-    """Return None if the store at `path` is complete, current and matches its name (n
-    episodes of `points` points, the task's dims, finite values), else why it is stale.
-    Raises UserError for a corrupt or mismatched store (which is never regenerated silently)."""
+def _reusable(
+    suite: Any, info: Any, path: Path, n: int, points: int, store: Any = None
+) -> str | None:
+    """Return None if the store at `path` (`store`, when already read) is complete, current
+    and matches its name (n episodes of `points` points, the task's dims, finite values),
+    else why it is stale. Raises UserError for a corrupt or mismatched store (which is never
+    regenerated silently)."""
     try:
-        store = read_store(path)
+        store = store if store is not None else read_store(path)
     except UserError as exc:
         raise UserError(f"{exc}; delete it to regenerate the demos") from exc
     if store.n_episodes != n:
@@ -295,9 +298,9 @@ def _from_sibling(
         return None
     m, other = best
     try:
-        if _reusable(suite, info, other, m, points) is not None:  # stale: not today's demos
-            return None
         store = read_store(other)
+        if _reusable(suite, info, other, m, points, store) is not None:  # stale: not today's
+            return None
         attrs = store.attrs
         kept, steps, tried = attrs["seeds"], attrs["success_steps"], attrs["attempted_seeds"]
     except (UserError, OSError, KeyError, ValueError):  # unreadable or not ours: generate

@@ -278,6 +278,16 @@ def comparison_table(comps: list[Comparison]) -> pd.DataFrame:
     )
 
 
+def _paper_task_difference(group: str, x: str, y: str, task: str) -> float | None:
+    """Return the paper's row x minus row y on `task` where it prints both (the dispersive
+    table, its rows named by DISPERSIVE_ROWS), else None."""
+    if group != "dispersive":
+        return None
+    a = paper.paper_value(group, DISPERSIVE_ROWS.get(x, ""), task)
+    b = paper.paper_value(group, DISPERSIVE_ROWS.get(y, ""), task)
+    return a[0] - b[0] if a and b else None
+
+
 def per_task_difference(tasks: pd.DataFrame, group: str, x: str, y: str) -> pd.DataFrame:
     """Return per task of a two-variant group: X, Y and X − Y (seed means, %) and the paper's
     difference where it prints both rows (the dispersive table)."""
@@ -287,16 +297,14 @@ def per_task_difference(tasks: pd.DataFrame, group: str, x: str, y: str) -> pd.D
         a, b = g[(g.task == task) & (g.variant == x)], g[(g.task == task) & (g.variant == y)]
         va = float(a.iloc[0]["mean"]) if len(a) and a.iloc[0]["n_done"] else math.nan
         vb = float(b.iloc[0]["mean"]) if len(b) and b.iloc[0]["n_done"] else math.nan
-        rows_x, rows_y = DISPERSIVE_ROWS.get(x, ""), DISPERSIVE_ROWS.get(y, "")
-        pa = paper.paper_value(group, rows_x, task) if group == "dispersive" else None
-        pb = paper.paper_value(group, rows_y, task) if group == "dispersive" else None
+        pdiff = _paper_task_difference(group, x, y, task)
         rows.append(
             {
                 "Task": task,
                 x: tb.fmt_pm(va, None),
                 y: tb.fmt_pm(vb, None),
                 f"{x} − {y}": "—" if math.isnan(va - vb) else f"{va - vb:+.1f}",
-                "Paper's difference": f"{pa[0] - pb[0]:+.1f}" if pa and pb else "—",
+                "Paper's difference": "—" if pdiff is None else f"{pdiff:+.1f}",
             }
         )
     return pd.DataFrame(rows)
@@ -404,12 +412,7 @@ def _paper_diffs(c: Comparison) -> tuple[float | None, ...]:
     both rows; the other comparisons have none)."""
     if c.kind != "dispersive":
         return ()
-    on, off = DISPERSIVE_ROWS["on"], DISPERSIVE_ROWS["off"]
-    out = []
-    for task in c.tasks:
-        a, b = paper.paper_value("dispersive", on, task), paper.paper_value("dispersive", off, task)
-        out.append(a[0] - b[0] if a and b else None)
-    return tuple(out)
+    return tuple(_paper_task_difference("dispersive", "on", "off", t) for t in c.tasks)
 
 
 PAIRED_GROUPS = {"dispersive": "dispersive", "flow_ends": "flow_ratio", "cfg_form": "cfg_form"}
@@ -438,7 +441,7 @@ def _paired_figure(
                 c.lo,
                 c.hi,
                 [pd_[i] for i in at] if pd_ else (),
-            )  # fmt: skip
+            )
         )
     return plots.paired_differences(
         panels,

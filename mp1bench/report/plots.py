@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import matplotlib
 
@@ -18,9 +19,10 @@ NO_METADATA = {"Software": None}  # a PNG says nothing of the machine that drew 
 DPI = 100  # every figure is FIGSIZE * DPI = 800 x 500 pixels
 
 
-def _save(fig: plt.Figure, path: Path, subtitle: str) -> Path:
+def _save(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) -> Path:
+    """Write `fig` with `subtitle` at its foot, the axes laid out below `top` (a fraction)."""
     fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.tight_layout(rect=(0, 0.05, 1, top))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
     plt.close(fig)
@@ -291,8 +293,14 @@ def paired_differences(
         what = "mean, 95% interval" if err else "mean (too few tasks for an interval)"
         ax.errorbar([p.mean], [0], xerr=err, marker="D", color="tab:red", capsize=4, label=what)
         ax.set_ylim(-0.8, len(p.tasks) + 0.6)
-        ax.set_title(p.name, fontsize=9)
+        ax.set_title(textwrap.fill(p.name, 32), fontsize=8)  # long names: two lines, no overlap
         ax.set_xlabel("difference (points)")
-        ax.legend(fontsize=7, loc="best")
+    # one legend for all panels, above them, where it hides no task's dot
+    seen: dict[str, Any] = {}
+    for ax in axes[0]:
+        for handle, name in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(name, handle)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path, subtitle)
+    fig.legend(list(seen.values()), list(seen), loc="upper center", ncol=len(seen), fontsize=7,
+               bbox_to_anchor=(0.5, 0.95), frameon=False)  # fmt: skip
+    return _save(fig, path, subtitle, top=0.92)

@@ -65,6 +65,10 @@ class Comparison:
             return "no runs yet"
         if not self.interval:
             return f"cannot settle ({n} task{'s' * (n != 1)}: too few for an interval)"
+        if not any(self.diffs):  # a zero-width interval at 0 says nothing of the spread
+            level = self.levels[0] if self.levels[0] == self.levels[1] else math.nan
+            where = f", both at {level:.0f}%" if level in (0, 100) else ""
+            return f"cannot settle (equal on every task{where})"
         paper = ""
         if self.paper_diff is not None:
             inside = self.lo <= self.paper_diff <= self.hi
@@ -509,10 +513,17 @@ def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
             lines.append(f"- Flow ratio: {flow_reading(c)}")
     gaps = [c for c in comps if c.kind == "demos_gap" and c.tasks]
     if gaps:
-        text = ", ".join(f"{c.name.split(':')[0].split('=')[-1]} demos {_pm(c)}" for c in gaps)
+        counts = [c.name.split(":")[0].split("=")[-1] for c in gaps]
+        text = ", ".join(f"{n} demos {_pm(c)}" for n, c in zip(counts, gaps))
+        verdicts = [c.verdict() for c in gaps]
+        said = (
+            f"{verdicts[0]} at every number of demos"
+            if len(set(verdicts)) == 1
+            else "; ".join(f"{n} demos: {v}" for n, v in zip(counts, verdicts))
+        )
         lines.append(
             f"- Demos, {gaps[0].name.split(': ')[1]} at each number of demos: {text} points. "
-            f"The paper: {gaps[0].claim}. Verdicts: {', '.join(c.verdict() for c in gaps)}."
+            f"The paper: {gaps[0].claim}. Verdict: {said}."
         )
     if not comps:
         lines.append("- No ablation group has runs yet.")

@@ -83,6 +83,9 @@ def test_the_report_holds_only_its_own_tables_and_figures(report):
     assert "### Table 1" not in text and "### Table 2" not in text
     assert "- CFG form: learned_null − released: no task has runs of both yet." in text
     assert "- Scale: the smoke profile trains" in text  # a reduced profile says what it means
+    demos = next(ln for ln in text.splitlines() if ln.startswith("- Demos, MP1 − FlowPolicy"))
+    verdict = demos.split("Verdict: ")[1]  # one verdict, or one per number of demos
+    assert verdict.endswith("at every number of demos.") or verdict.count("demos: ") == 2
 
 
 def test_the_paired_difference_is_the_records_mean_difference(report):
@@ -147,6 +150,17 @@ def test_no_interval_and_no_runs_settle_nothing():
         math.isnan(few.lo) and few.verdict() == "cannot settle (2 tasks: too few for an interval)"
     )
     assert Comparison("dispersive", "x − y", "c", 1).verdict() == "no runs yet"
+
+
+def test_equal_on_every_task_settles_nothing():
+    """Both methods failing everywhere gives a zero-width interval at 0: no finding."""
+    zero = compare(_runs([(t, 0, 0.0) for t in "abcd"]), _runs([(t, 0, 0.0) for t in "abcd"]),
+                   "demos_gap", "x − y", sign=1)  # fmt: skip
+    assert (zero.lo, zero.hi) == (0.0, 0.0)
+    assert zero.verdict() == "cannot settle (equal on every task, both at 0%)"
+    tied = compare(_runs([(t, 0, 0.5) for t in "abc"]), _runs([(t, 0, 0.5) for t in "abc"]),
+                   "demos_gap", "x − y", sign=1)  # fmt: skip
+    assert tied.verdict() == "cannot settle (equal on every task)"
 
 
 def _runs(rows):

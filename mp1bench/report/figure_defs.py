@@ -74,7 +74,7 @@ def success_vs_demos(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path 
     if not len(demos):
         return "no data (no finished run of a 'demos' group)"
     return plots.sweep_plot(
-        demos,
+        demos.assign(method=demos.method.map(label)),
         "number of demonstrations",
         "Success vs number of demos",
         fdir / "success_vs_demos.png",

@@ -14,9 +14,37 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from mp1bench.report.paper import METHOD_LABELS  # noqa: E402
+
 FIGSIZE = (8.0, 5.0)
 NO_METADATA = {"Software": None}  # a PNG says nothing of the machine that drew it
 DPI = 100  # every figure is FIGSIZE * DPI = 800 x 500 pixels
+# One colour per method in every figure, by registry name; other methods (a plugin, a method
+# only the paper ran) take the colours after these, in the order a figure draws them.
+METHOD_COLOURS = {"mp1": "C0", "dp3": "C1", "flowpolicy": "C2", "simple_dp3": "C3"}
+
+
+def method_key(name: str) -> str:
+    """Return the registry name behind a figure's method name: a registry name, the paper's
+    label ("MP1") or a label with a note after it ("DP3 (DDIM steps)"); else `name`."""
+    for key, text in METHOD_LABELS.items():
+        if name in (key, text) or name.startswith(text + " ("):
+            return key
+    return name
+
+
+def _success_top(frames: Sequence[pd.DataFrame]) -> float:
+    """Return a success axis' top: a little above the highest mean (+ std where given)."""
+    tops = [(f["mean"] + f["std"].fillna(0) if "std" in f else f["mean"]).max() for f in frames]
+    return min(105.0, 1.1 * max([t for t in tops if t == t] or [100.0]) + 2)
+
+
+def method_colours(names: Sequence[str]) -> dict[str, str]:
+    """Return each name's colour: its method's fixed one, else the next unused C-colour."""
+    fixed = {n: METHOD_COLOURS[method_key(n)] for n in names if method_key(n) in METHOD_COLOURS}
+    spare = (f"C{i}" for i in range(10) if f"C{i}" not in METHOD_COLOURS.values())
+    others = [n for n in dict.fromkeys(names) if n not in fixed]
+    return fixed | {n: next(spare, "k") for n in others}
 
 
 def _save(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) -> Path:
@@ -38,12 +66,18 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
     panels = [("infer_ms", "success", "ours (this harness's profile and machine)")]
     if paper:
         panels.append(("paper_ms", "paper_success", "the paper's (RTX 4090, its network size)"))
+    colours = method_colours(list(points["method"]))
     for ax, (x, y, name) in zip(axes[0], panels):
         for i, (_, p) in enumerate(points.iterrows()):
             if pd.isna(p.get(x)) or pd.isna(p.get(y)):
                 continue
-            ax.scatter(p[x], p[y], s=60, color=f"C{i}", label=p["method"])
+            colour = colours[p["method"]]
+            ax.scatter(p[x], p[y], s=60, color=colour, alpha=0.8, label=p["method"])
+            # named beside the dot, alternately above and below: two close methods stay legible
+            ax.annotate(p["method"], (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
+                        textcoords="offset points", fontsize=7, color=colour)  # fmt: skip
         ax.set_xscale("log")
+        ax.margins(x=0.15)  # room for the names beside the outermost dots
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("ms per action chunk (log)")
         ax.set_title(name, fontsize=9)
@@ -61,9 +95,12 @@ def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
     ncol = min(len(tasks), 4)
     nrow = -(-len(tasks) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=FIGSIZE, squeeze=False, sharey=True)
+    colours = method_colours(list(curves["method"]))
     for ax, task in zip(axes.flat, tasks):
         for method, c in curves[curves["task"] == task].groupby("method", sort=False):
-            line = ax.plot(c["epoch"], c["mean"], marker="o", ms=3, label=method)[0]
+            line = ax.plot(
+                c["epoch"], c["mean"], marker="o", ms=3, label=method, color=colours[method]
+            )[0]
             ax.fill_between(
                 c["epoch"],
                 c["mean"] - c["std"].fillna(0),
@@ -92,19 +129,21 @@ def sweep_panels(
     panels: list[tuple[pd.DataFrame, str]], title: str, path: Path, subtitle: str
 ) -> Path:
     """Draw mean success (%) against x per method with error bars, one panel per (sweep,
-    x label) on its own log axis, ticked at every measured x (columns method, x, mean,
-    std)."""
+    x label) on its own log axis, ticked at every measured x, the y axis from 0 (columns
+    method, x, mean, std)."""
     fig, axes = plt.subplots(1, len(panels), figsize=FIGSIZE, squeeze=False, sharey=True)
+    colours = method_colours([m for sweep, _ in panels for m in sweep["method"]])
     for ax, (sweep, xlabel) in zip(axes[0], panels):
         for method, g in sweep.groupby("method", sort=False):
             ax.errorbar(g["x"], g["mean"], yerr=g["std"].fillna(0), marker="o", capsize=3,
-                        label=_over(method, g))  # fmt: skip
+                        label=_over(method, g), color=colours[method])  # fmt: skip
         ax.set_xscale("log")
         xs = sorted({float(v) for v in sweep["x"]})
         ax.set_xticks(xs, [f"{v:g}" for v in xs])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(xlabel)
         ax.legend(fontsize=8)
+    axes[0][0].set_ylim(0, _success_top([sweep for sweep, _ in panels]))  # shared, from 0
     axes[0][0].set_ylabel("success rate (%)")
     fig.suptitle(title, fontsize=10)
     return _save(fig, path, subtitle)
@@ -123,20 +162,23 @@ def sweep_plot(
     std), ticked at every measured x, the y axis from 0, and each `beside` curve (columns x,
     mean; e.g. the paper's) dashed."""
     fig, ax = plt.subplots(figsize=FIGSIZE)
+    colours = method_colours(list(sweep["method"]))
     for method, s in sweep.groupby("method", sort=False):
         yerr = s["std"].fillna(0)
-        ax.errorbar(s["x"], s["mean"], yerr=yerr, marker="o", capsize=3, label=_over(method, s))
-    for name, s in (beside or {}).items():
+        ax.errorbar(s["x"], s["mean"], yerr=yerr, marker="o", capsize=3, label=_over(method, s),
+                    color=colours[method])  # fmt: skip
+    free = [c for c in ("C7", "C4", "C5", "C8", "C9", "C6") if c not in colours.values()]
+    for (name, s), colour in zip((beside or {}).items(), free):  # not a method's colour
         if len(s):
-            ax.plot(s["x"], s["mean"], linestyle="--", marker="x", alpha=0.7, label=name)
+            ax.plot(s["x"], s["mean"], linestyle="--", marker="x", alpha=0.7, label=name,
+                    color=colour)  # fmt: skip
     if logx:
         ax.set_xscale("log")
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     xs = sorted({float(v) for v in sweep["x"]})
     ax.set_xticks(xs, [f"{v:g}" for v in xs])  # every measured x, and only those
-    tops = [(sweep["mean"] + sweep["std"].fillna(0)).max()]
-    tops += [s["mean"].max() for s in (beside or {}).values() if len(s)]
-    ax.set_ylim(0, min(105.0, 1.1 * max(tops) + 2))  # from 0: a 0.4-point gap is not the axis
+    beside_frames = [s for s in (beside or {}).values() if len(s)]
+    ax.set_ylim(0, _success_top([sweep, *beside_frames]))  # from 0: a 0.4-point gap looks small
     ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (%)")
     ax.set_title(title)
@@ -179,8 +221,9 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
     methods = list(dict.fromkeys(points["method"]))
     fig, ax = plt.subplots(figsize=(FIGSIZE[0], max(FIGSIZE[1], 0.55 * len(columns) + 1.5)))
     step = 0.7 / max(len(methods), 1)
+    colours = method_colours(methods)
     for i, method in enumerate(methods):
-        colour = f"C{i}"
+        colour = colours[method]
         g = points[points["method"] == method]
         ys = [columns.index(c) + (i - (len(methods) - 1) / 2) * step for c in g["column"]]
         ax.hlines(ys, g["ours"], g["paper"], color=colour, lw=1, alpha=0.5)
@@ -212,8 +255,8 @@ def scaling_curves(
     else as the rows come) and method, with the 95% band
     (columns task, method, x, mean, lo, hi, partial): a method's points from a part-way run
     are joined by a dashed line and its legend entry says so. `budget` draws a dotted
-    vertical line there (the cpu profile's steps). `order` fixes each method's colour and
-    legend place (default: as the rows come)."""
+    vertical line there (the cpu profile's steps). `order` fixes each method's legend place
+    (default: as the rows come); its colour is the method's own (`method_colours`)."""
     have = set(curves["task"])
     tasks = [t for t in (panels or dict.fromkeys(curves["task"])) if t in have]
     ncol = min(len(tasks), 4)
@@ -222,7 +265,7 @@ def scaling_curves(
         nrow, ncol, figsize=(3.0 * ncol + 1.0, 3.2 * nrow + 0.8), squeeze=False, sharey=True
     )
     methods = [m for m in (order or dict.fromkeys(curves["method"])) if m in set(curves.method)]
-    colours = {m: f"C{i}" for i, m in enumerate(order or methods)}
+    colours = method_colours(order or methods)
     for ax, task in zip(axes.flat, tasks):
         for method in methods:
             c = curves[(curves["task"] == task) & (curves["method"] == method)].sort_values(x)

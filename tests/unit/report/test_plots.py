@@ -5,6 +5,7 @@ import math
 import struct
 
 import pandas as pd
+import pytest
 from PIL import Image
 
 from mp1bench.report import plots
@@ -35,3 +36,22 @@ def test_paired_differences_with_and_without_an_interval(tmp_path):
     ]
     path = plots.paired_differences(panels, "title", tmp_path / "p.png", "sub")
     assert _size(path) == SIZE
+
+
+def test_a_method_has_one_colour_in_every_figure():
+    """MP1 is drawn in the same colour whichever names a figure uses and in whatever order."""
+    a = plots.method_colours(["FlowPolicy", "MP1"])
+    b = plots.method_colours(["mp1", "dp3", "DP3 (DDIM steps)", "Simple DP3"])
+    assert a["MP1"] == b["mp1"] == plots.METHOD_COLOURS["mp1"]
+    assert b["dp3"] == b["DP3 (DDIM steps)"] != b["Simple DP3"]  # a note after the label
+    spare = plots.method_colours(["my_policy", "MP1", "other"])  # plugins: the free colours
+    assert len({spare["my_policy"], spare["other"], spare["MP1"]}) == 3
+    assert not {spare["my_policy"], spare["other"]} & set(plots.METHOD_COLOURS.values())
+
+
+def test_a_shared_success_axis_reaches_the_highest_panel():
+    """The NFE panel's means sit near 45, the DDIM panel's near 58: one axis from 0 holds both."""
+    nfe = pd.DataFrame({"mean": [48.0, 42.0], "std": [float("nan"), 3.0]})
+    ddim = pd.DataFrame({"mean": [49.0, 58.0], "std": [float("nan")] * 2})
+    assert plots._success_top([nfe, ddim]) == pytest.approx(1.1 * 58.0 + 2)
+    assert plots._success_top([pd.DataFrame({"mean": [99.0]})]) == 105.0  # capped

@@ -271,17 +271,56 @@ CPU_BUDGET = 1008
 
 
 def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]:
-    """Return the report's answer in one paragraph, computed from the first group's curves:
-    the reference against `other` at the cpu profile's budget and at the last step both
-    have reached, on how many tasks it is ahead there, and what that says, with its caveats."""
-    first = points.group.iloc[0] if len(points) else None
-    cur = curves(points[points.group == first], "step")
+    """Return the report's answer: one paragraph computed from the first group's curves (the
+    reference against `other` at the cpu profile's budget and at the last step both have
+    reached, on how many tasks it is ahead there, and what that says, with its caveats),
+    then one line for each later group where both have evaluations (e.g. Adroit)."""
+    groups = list(dict.fromkeys(points.group)) if len(points) else [None]
+    r, o = label(reference), label(other)
+    first = points[points.group == groups[0]]
+    answer = _answer(first, reference, other)
+    if answer is None:
+        return [f"No task has evaluations of both {r} and {o} yet: nothing to answer from.", ""]
+    found, verdict = answer
+    # a run with evaluations that has not finished (a pending run has none, and says nothing)
+    under_way = "Some of this is from runs still under way (dashed; * in the tables). "
+    evaluated = points[points.step.notna()]
+    caveats = (
+        (under_way if _unfinished(first) else "")
+        + f"Seeds {_join(evaluated.seed)}, {_join(evaluated.n)} episodes per evaluation: one "
+        "evaluation of 20 episodes has a 95% interval about 40 points wide near 50%, so a "
+        "one-seed gap under about 20 points on one task is not a finding; the mean over tasks "
+        "is steadier."
+    )
+    lines = [
+        f"**Does {r} overtake {o} with more training?** {found[0].upper()}{found[1:]}: "
+        f"{verdict}. {caveats}",
+        "",
+    ]
+    for group in groups[1:]:
+        g = points[points.group == group]
+        if (answer := _answer(g, reference, other)) is not None:
+            tasks = ", ".join(dict.fromkeys(g.task[g.step.notna()]))
+            part = "; runs still under way" if _unfinished(g) else ""
+            lines += [f"**The {group} tasks** ({tasks}{part}): {answer[0]}: {answer[1]}.", ""]
+    return lines
+
+
+def _unfinished(points: pd.DataFrame) -> bool:
+    """Return whether a run with evaluations has not finished (a pending run has none)."""
+    return bool(((points.state != "done") & points.step.notna()).any())
+
+
+def _answer(points: pd.DataFrame, reference: str, other: str) -> tuple[str, str] | None:
+    """Return (what was measured, what it says) for one group's curves, or None when no task
+    has evaluations of both methods."""
+    cur = curves(points, "step")
     r, o = label(reference), label(other)
     both = cur[cur.method == reference].merge(
         cur[cur.method == other], on=["task", "step"], suffixes=("_r", "_o")
     )
     if both.empty:
-        return [f"No task has evaluations of both {r} and {o} yet: nothing to answer from.", ""]
+        return None
     last = both.loc[both.groupby("task").step.idxmax()]
     early = both[both.step == CPU_BUDGET]
     gap_late = float((last.mean_r - last.mean_o).mean())
@@ -304,7 +343,7 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
     elif gap_late >= 0:
         verdict = f"{r} has caught up with {o} on the mean by then"
         if len(early) and gap_early < 0:
-            verdict += _budget_meaning(points[points.group == first], reference, other)
+            verdict += _budget_meaning(points, reference, other)
     elif len(early) and gap_late > gap_early:
         verdict = (
             f"the gap narrows with training ({gap_early:+.1f} to {gap_late:+.1f} points), so "
@@ -318,23 +357,7 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
         )
     if len(last) < 2:  # one task cannot speak for the suite
         verdict = f"on this one task so far, {verdict}"
-    # a run with evaluations that has not finished (a pending run has none, and says nothing)
-    unfinished = points[(points.group == first) & (points.state != "done") & points.step.notna()]
-    evaluated = points[points.step.notna()]
-    under_way = "Some of this is from runs still under way (dashed; * in the tables). "
-    caveats = (
-        (under_way if len(unfinished) else "")
-        + f"Seeds {_join(evaluated.seed)}, {_join(evaluated.n)} episodes per evaluation: one "
-        "evaluation of 20 episodes has a 95% interval about 40 points wide near 50%, so a "
-        "one-seed gap under about 20 points on one task is not a finding; the mean over tasks "
-        "is steadier."
-    )
-    found = "; ".join(parts)
-    return [
-        f"**Does {r} overtake {o} with more training?** {found[0].upper()}{found[1:]}: "
-        f"{verdict}. {caveats}",
-        "",
-    ]
+    return "; ".join(parts), verdict
 
 
 def _budget_meaning(points: pd.DataFrame, reference: str, other: str) -> str:
@@ -402,7 +425,7 @@ def build_scaling_report(job: ReportJob) -> Path:
     prov = _provenance(points)
     lines = [f"# Report: {exp['name']}", "", prov, ""]
     summary = summary_lines(points, reference, baseline)
-    (tdir / "summary.md").write_text(summary[0] + "\n")  # what the README shows
+    (tdir / "summary.md").write_text("\n".join(summary).strip() + "\n")  # what the README shows
     lines += summary
     lines += [f"- note: {n}" for n in exp.get("notes", [])]
     lines += [

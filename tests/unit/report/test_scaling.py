@@ -130,6 +130,31 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     assert "still under way" in summary_lines(partial, "mp1", "dp3")[0]
 
 
+def test_a_later_group_gets_its_own_answer_line():
+    """The headline answers from the first group; Adroit, where MP1 never learns and DP3 does,
+    gets its own line rather than vanishing from the answer or diluting the first's."""
+    import pandas as pd
+
+    from mp1bench.report.scaling import summary_lines
+
+    def run(group, task, method, rates, state="done"):
+        return [{"group": group, "method": method, "task": task, "seed": 0, "state": state,
+                 "epoch": e, "step": 63.0 * (e + 1), "success_rate": r, "k": 20 * r, "n": 20}
+                for e, r in zip((15, 239), rates)]  # fmt: skip
+
+    rows = run("curves", "assembly", "mp1", (0.4, 0.9)) + run("curves", "assembly", "dp3",
+                                                              (0.85, 0.9))  # fmt: skip
+    alone = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
+    rows += run("adroit", "adroit-hammer", "mp1", (0.0, 0.0), "partial")
+    rows += run("adroit", "adroit-hammer", "dp3", (0.1, 0.5))
+    lines = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
+    assert lines[0] == alone[0]  # the first group's answer is its own
+    adroit = lines[2]
+    assert adroit.startswith("**The adroit tasks** (adroit-hammer; runs still under way):")
+    assert "MP1 averages 0.0% against DP3's 50.0%, and is at or above it on 0 of 1 task" in adroit
+    assert "on this one task so far, the gap does not narrow (-50.0 points at the end)" in adroit
+
+
 def test_the_time_figure_falls_back_to_wall_time_when_a_record_lacks_cpu_time():
     import pandas as pd
 

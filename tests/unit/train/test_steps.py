@@ -27,13 +27,15 @@ def loop_of(method="dp3", cfg=None, steps_per_epoch=4):
 
 
 def test_epochs_lower_the_loss_on_a_fixed_batch_and_count_their_steps():
+    """The whole 30-epoch schedule: the loss settles near 0.54 of the first epoch's (1 or 2
+    threads). Midway, while the rate is high, one epoch's loss (fresh noise each step) swings
+    around 0.6, so a single mid-schedule epoch against 0.6 passed or failed by thread count."""
     loop = loop_of(cfg=TrainConfig(warmup_steps=1, lr=3e-3, epochs=30), steps_per_epoch=4)
     data = [random_batch(SHAPES, 16, "cpu", actions=True, seed=0)] * 4
-    first = steps.train_epoch(loop, data, torch.device("cpu"), 0)
-    for epoch in range(1, 12):
-        last = steps.train_epoch(loop, data, torch.device("cpu"), epoch)
-    assert loop.step == 48
-    assert last < 0.6 * first, (first, last)
+    losses = [steps.train_epoch(loop, data, torch.device("cpu"), e) for e in range(30)]
+    assert loop.step == 120
+    settled = sum(losses[-5:]) / 5
+    assert settled < 0.6 * losses[0], (losses[0], settled)
 
 
 def test_a_non_finite_loss_stops_the_epoch_naming_its_step():

@@ -300,10 +300,24 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
     for group in groups[1:]:
         g = points[points.group == group]
         if (answer := _answer(g, reference, other)) is not None:
-            tasks = ", ".join(dict.fromkeys(g.task[g.step.notna()]))
-            part = "; runs still under way" if _unfinished(g) else ""
+            tasks = ", ".join(_both_tasks(g, reference, other))
+            seen = g[g.step.notna()]
+            alone = [
+                f"; {t}: {', '.join(map(label, dict.fromkeys(seen.method[seen.task == t])))} only"
+                for t in dict.fromkeys(seen.task)
+                if t not in _both_tasks(g, reference, other)
+            ]
+            part = "".join(alone)
+            part += "; runs still under way" if _unfinished(g) else ""
             lines += [f"**The {group} tasks** ({tasks}{part}): {answer[0]}: {answer[1]}.", ""]
     return lines
+
+
+def _both_tasks(points: pd.DataFrame, reference: str, other: str) -> list[str]:
+    """Return the tasks (in order) on which both methods have evaluations."""
+    seen = points[points.step.notna()]
+    has = [set(seen.task[seen.method == m]) for m in (reference, other)]
+    return [t for t in dict.fromkeys(seen.task) if t in has[0] & has[1]]
 
 
 def _unfinished(points: pd.DataFrame) -> bool:

@@ -147,10 +147,13 @@ def test_a_later_group_gets_its_own_answer_line():
     alone = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
     rows += run("adroit", "adroit-hammer", "mp1", (0.0, 0.0), "partial")
     rows += run("adroit", "adroit-hammer", "dp3", (0.1, 0.5))
+    rows += run("adroit", "adroit-door", "dp3", (0.0, 0.0))  # MP1 has no run there yet
     lines = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
     assert lines[0] == alone[0]  # the first group's answer is its own
     adroit = lines[2]
-    assert adroit.startswith("**The adroit tasks** (adroit-hammer; runs still under way):")
+    assert adroit.startswith(
+        "**The adroit tasks** (adroit-hammer; adroit-door: DP3 only; runs still under way):"
+    )
     assert "MP1 averages 0.0% against DP3's 50.0%, and is at or above it on 0 of 1 task" in adroit
     assert "on this one task so far, the gap does not narrow (-50.0 points at the end)" in adroit
 

@@ -350,6 +350,9 @@ def _answer(points: pd.DataFrame, reference: str, other: str) -> tuple[str, str]
         f"{last.mean_r.mean():.1f}% against {o}'s {last.mean_o.mean():.1f}%, and is at or "
         f"above it on {int((last.mean_r >= last.mean_o).sum())} of {_tasks(len(last))}"
     )
+    nil = last.task[(last.mean_r == 0) & (last.mean_o == 0)].tolist()
+    if nil and len(nil) < len(last):  # a tie at 0% counts as "at or above" but says nothing
+        parts[-1] += f" (both at 0% on {', '.join(nil)})"
     if last.step.max() < CPU_BUDGET:
         verdict = "too early to tell: no run has passed the cpu profile's budget yet"
     elif max(last.mean_r.max(), last.mean_o.max()) == 0:

@@ -156,6 +156,9 @@ def test_a_later_group_gets_its_own_answer_line():
     )
     assert "MP1 averages 0.0% against DP3's 50.0%, and is at or above it on 0 of 1 task" in adroit
     assert "on this one task so far, the gap does not narrow (-50.0 points at the end)" in adroit
+    rows += run("adroit", "adroit-door", "mp1", (0.0, 0.0))  # a tie at 0% is named as one
+    adroit = summary_lines(pd.DataFrame(rows), "mp1", "dp3")[2]
+    assert "is at or above it on 1 of 2 tasks (both at 0% on adroit-door)" in adroit
 
 
 def test_the_time_figure_falls_back_to_wall_time_when_a_record_lacks_cpu_time():

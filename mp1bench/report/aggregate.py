@@ -232,6 +232,16 @@ def provenance(df: pd.DataFrame) -> dict[str, Any]:
         "epochs": vals("epochs"),
         "episodes": vals("eval_episodes"),
         "seeds": sorted({int(s) for s in df["seed"]}),
-        "done": len(done),
-        "total": len(df),
+        "done": _runs(done),
+        "total": _runs(df),
     }
+
+
+def _runs(df: pd.DataFrame) -> int:
+    """Return how many training runs `df`'s cells come from: a run that serves several cells
+    (an evaluation variant, a default shared by two groups) counts once, a cell with no run
+    (its task not installed) on its own."""
+    if "run_id" not in df:
+        return len(df)
+    ids = df["run_id"]
+    return int(ids.nunique() + ids.isna().sum())

@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.lines  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -47,10 +48,22 @@ def method_colours(names: Sequence[str]) -> dict[str, str]:
     return fixed | {n: next(spare, "k") for n in others}
 
 
+FOOT_PT = 7  # the footnote's font size (points)
+
+
+def _foot(fig: plt.Figure, subtitle: str) -> float:
+    """Write `subtitle` at the foot of `fig`, wrapped to lines that fit its width, and return
+    the fraction of its height the footnote takes (for the axes' layout above it)."""
+    width = max(40, int(fig.get_figwidth() * 72 / (FOOT_PT * 0.6)))  # ~0.6 em per character
+    foot = textwrap.fill(subtitle, width)
+    fig.text(0.5, 0.01, foot, ha="center", va="bottom", fontsize=FOOT_PT)
+    lines = foot.count("\n") + 1
+    return (lines * FOOT_PT * 1.3 + 6) / (fig.get_figheight() * 72)
+
+
 def _save(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) -> Path:
     """Write `fig` with `subtitle` at its foot, the axes laid out below `top` (a fraction)."""
-    fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
-    fig.tight_layout(rect=(0, 0.05, 1, top))
+    fig.tight_layout(rect=(0, _foot(fig, subtitle), 1, top))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
     plt.close(fig)
@@ -192,8 +205,9 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     iqm = iqm.sort_values("iqm")
     fig, ax = plt.subplots(figsize=FIGSIZE)
     y = list(range(len(iqm)))
-    ax.hlines(y, iqm["lo"], iqm["hi"], lw=10, alpha=0.35, color="C0", label="95% bootstrap CI")
-    ax.plot(iqm["iqm"], y, "k|", ms=22, mew=2, label="IQM")
+    colours = method_colours(list(iqm["method"]))
+    ax.hlines(y, iqm["lo"], iqm["hi"], lw=10, alpha=0.35, color=[colours[m] for m in iqm.method])
+    ax.plot(iqm["iqm"], y, "k|", ms=22, mew=2)
     for yi, (_, r) in zip(y, iqm.iterrows()):
         ax.annotate(f"{r['iqm']:.1f}", (r["iqm"], yi), xytext=(0, 12), textcoords="offset points",
                     ha="center", fontsize=8)  # fmt: skip
@@ -208,7 +222,17 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
         how = "95% bootstrap CI, stratified over seeds"
     ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); {how}")
     ax.set_title("Interquartile mean per method")
-    ax.legend(fontsize=8, loc="lower right")
+    bar = how.split(",")[0].split(":")[0]  # "95% bootstrap CI" or "no interval"
+    ax.legend(  # stand-ins: the bars have one colour per method, the IQM mark is long
+        handles=[
+            matplotlib.lines.Line2D([], [], color="grey", lw=10, alpha=0.35, label=bar),
+            matplotlib.lines.Line2D(
+                [], [], color="k", marker="|", ls="", ms=11, mew=2, label="IQM"
+            ),
+        ],
+        fontsize=8,
+        loc="lower right",
+    )
     return _save(fig, path, subtitle)
 
 
@@ -293,12 +317,7 @@ def scaling_curves(
         ax.axis("off")
     for row in axes:
         row[0].set_ylabel("success rate (%), 95% band")
-    fig.text(0.5, 0.005, subtitle, ha="center", va="bottom", fontsize=7, wrap=True)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, metadata=NO_METADATA)
-    plt.close(fig)
-    return path
+    return _save(fig, path, subtitle)
 
 
 class Paired(NamedTuple):

@@ -95,5 +95,12 @@ def test_provenance_says_what_made_the_cells(cells):
     df, _ = cells
     prov = agg.provenance(df)
     assert prov["profiles"] == ["smoke"] and prov["epochs"] == [2] and prov["episodes"] == [4]
-    assert prov["seeds"] == [0, 1] and prov["done"] == int((df.state == "done").sum())
-    assert prov["total"] == len(df) > prov["done"]
+    runs = df.drop_duplicates("run_id")  # a run behind several cells (a shared default) once
+    assert len(runs) < len(df) and runs.run_id.notna().all()
+    assert prov["seeds"] == [0, 1] and prov["done"] == int((runs.state == "done").sum())
+    assert prov["total"] == len(runs) > prov["done"]
+    twice = pd.concat([df, df.assign(variant="nfe10")])  # a variant's cells: the same runs
+    assert (agg.provenance(twice)["done"], agg.provenance(twice)["total"]) == (
+        prov["done"],
+        prov["total"],
+    )

@@ -214,15 +214,15 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     ax.set_yticks(y, [str(m) for m in iqm["method"]])
     ax.set_ylim(-0.6, len(y) - 0.4)
     kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
+    bar = "95% bootstrap CI"
     if all(str(k).startswith("none") for k in kinds):
-        how = "no interval: too few tasks of one seed each to resample"
+        bar, how = "no interval", "no interval: too few tasks of one seed each to resample"
     elif kinds == {"tasks"}:
-        how = "95% bootstrap CI, tasks resampled (one seed per task)"
+        how = f"{bar}, tasks resampled (one seed per task)"
     else:
-        how = "95% bootstrap CI, stratified over seeds"
+        how = f"{bar}, stratified over seeds"
     ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); {how}")
     ax.set_title("Interquartile mean per method")
-    bar = how.split(",")[0].split(":")[0]  # "95% bootstrap CI" or "no interval"
     ax.legend(  # stand-ins: the bars have one colour per method, the IQM mark is long
         handles=[
             matplotlib.lines.Line2D([], [], color="grey", lw=10, alpha=0.35, label=bar),

@@ -300,16 +300,19 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
     for group in groups[1:]:
         g = points[points.group == group]
         if (answer := _answer(g, reference, other)) is not None:
-            tasks = ", ".join(_both_tasks(g, reference, other))
+            both = _both_tasks(g, reference, other)
             seen = g[g.step.notna()]
             alone = [
                 f"; {t}: {', '.join(map(label, dict.fromkeys(seen.method[seen.task == t])))} only"
                 for t in dict.fromkeys(seen.task)
-                if t not in _both_tasks(g, reference, other)
+                if t not in both
             ]
             part = "".join(alone)
             part += "; runs still under way" if _unfinished(g) else ""
-            lines += [f"**The {group} tasks** ({tasks}{part}): {answer[0]}: {answer[1]}.", ""]
+            lines += [
+                f"**The {group} tasks** ({', '.join(both)}{part}): {answer[0]}: {answer[1]}.",
+                "",
+            ]
     return lines
 
 

@@ -214,25 +214,20 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     ax.set_yticks(y, [str(m) for m in iqm["method"]])
     ax.set_ylim(-0.6, len(y) - 0.4)
     kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
-    bar = "95% bootstrap CI"
-    if all(str(k).startswith("none") for k in kinds):
-        bar, how = "no interval", "no interval: too few tasks of one seed each to resample"
+    ci = "95% bootstrap CI"
+    if none := all(str(k).startswith("none") for k in kinds):
+        how = "no interval: too few tasks of one seed each to resample"
     elif kinds == {"tasks"}:
-        how = f"{bar}, tasks resampled (one seed per task)"
+        how = f"{ci}, tasks resampled (one seed per task)"
     else:
-        how = f"{bar}, stratified over seeds"
+        how = f"{ci}, stratified over seeds"
     ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); {how}")
     ax.set_title("Interquartile mean per method")
-    ax.legend(  # stand-ins: the bars have one colour per method, the IQM mark is long
-        handles=[
-            matplotlib.lines.Line2D([], [], color="grey", lw=10, alpha=0.35, label=bar),
-            matplotlib.lines.Line2D(
-                [], [], color="k", marker="|", ls="", ms=11, mew=2, label="IQM"
-            ),
-        ],
-        fontsize=8,
-        loc="lower right",
-    )
+    # stand-ins: the bars have one colour per method, the IQM mark is long; no bars, no entry
+    mark = matplotlib.lines.Line2D([], [], color="k", marker="|", ls="", ms=11, mew=2)
+    bars = matplotlib.lines.Line2D([], [], color="grey", lw=10, alpha=0.35)
+    handles = ([] if none else [bars]) + [mark]
+    ax.legend(handles, ([] if none else [ci]) + ["IQM"], fontsize=8, loc="lower right")
     return _save(fig, path, subtitle)
 
 

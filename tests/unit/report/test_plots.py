@@ -4,6 +4,7 @@ and the paired-difference panels accept a comparison without an interval."""
 import math
 import struct
 
+import matplotlib.colors
 import pandas as pd
 import pytest
 from PIL import Image
@@ -55,3 +56,21 @@ def test_a_shared_success_axis_reaches_the_highest_panel():
     ddim = pd.DataFrame({"mean": [49.0, 58.0], "std": [float("nan")] * 2})
     assert plots._success_top([nfe, ddim]) == pytest.approx(1.1 * 58.0 + 2)
     assert plots._success_top([pd.DataFrame({"mean": [99.0]})]) == 105.0  # capped
+
+
+def test_the_iqm_legend_shows_an_interval_bar_only_when_bars_are_drawn(tmp_path, monkeypatch):
+    """Bars take their method's colour; with no interval to draw, the legend has no bar."""
+    drawn = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path, subtitle, top=1.0: drawn.append(fig))
+    iqm = pd.DataFrame({"method": ["MP1", "DP3"], "iqm": [40.0, 50.0], "lo": [30.0, 35.0],
+                        "hi": [55.0, 60.0], "interval": ["tasks", "tasks"]})  # fmt: skip
+    plots.iqm_plot(iqm, tmp_path / "a.png", "sub")
+    none = iqm.assign(lo=math.nan, hi=math.nan, interval="none (one task)")
+    plots.iqm_plot(none, tmp_path / "b.png", "sub")
+    with_ci, without = ([t.get_text() for t in f.axes[0].get_legend().get_texts()] for f in drawn)
+    assert with_ci == ["95% bootstrap CI", "IQM"] and without == ["IQM"]
+    bars = drawn[0].axes[0].collections[0].get_colors()  # sorted by IQM: MP1, then DP3
+    want = [plots.METHOD_COLOURS["mp1"], plots.METHOD_COLOURS["dp3"]]
+    assert [matplotlib.colors.to_hex(c[:3]) for c in bars] == [
+        matplotlib.colors.to_hex(w) for w in want
+    ]

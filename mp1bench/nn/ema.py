@@ -27,14 +27,14 @@ class EMA:
 
     @torch.no_grad()
     def update(self, model: nn.Module) -> float:
-        """Blend `model` into the average (one fused multi-tensor kernel per operation, not
-        one launch per tensor; the same numbers as a loop of mul_ and add_); return the decay
+        """Blend `model` into the average, avg += (1 - decay) (p - avg), as one fused
+        multi-tensor lerp (one pass over the weights, not one launch per tensor nor a mul_ and
+        an add_ pass; the same numbers to rounding, and exactly p at decay 0); return the decay
         used. Reads nothing back from the device."""
         decay = ema_decay(self.step, self.power, self.max_value)
         avg = list(self.model.parameters())
         if avg:
-            torch._foreach_mul_(avg, decay)
-            torch._foreach_add_(avg, [p.detach() for p in model.parameters()], alpha=1.0 - decay)
+            torch._foreach_lerp_(avg, [p.detach() for p in model.parameters()], 1.0 - decay)
         buffers = list(self.model.buffers())
         if buffers:
             torch._foreach_copy_(buffers, list(model.buffers()))

@@ -21,8 +21,18 @@ class PointEncoder(nn.Module):
         self.out_dim = out_dim
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
-        """Return (..., out_dim) features of clouds (..., N, 3)."""
-        return self.projection(self.mlp(points).amax(dim=-2))
+        """Return (..., out_dim) features of clouds (..., N, 3).
+
+        The max-pool runs before the last ReLU: relu(max_n h) = max_n relu(h) (ReLU is
+        monotone), so the ReLU and its backward touch one row per cloud instead of N, and the
+        pool's backward scatters into its argmax instead of masking every point (the same
+        weight gradients: points that tie have the same features and the same Jacobian)."""
+        layers = list(self.mlp)
+        last = layers.pop() if layers and isinstance(layers[-1], nn.ReLU) else nn.Identity()
+        h = points
+        for layer in layers:
+            h = layer(h)
+        return self.projection(last(h.max(dim=-2).values))
 
 
 class StateMLP(nn.Module):

@@ -8,6 +8,8 @@ import math
 import torch
 from torch import nn
 
+from mp1bench.nn.conv import TapConv1d
+
 
 class SinusoidalEmbedding(nn.Module):
     """Sinusoidal embedding of a scalar time (B,) -> (B, dim)."""
@@ -26,11 +28,12 @@ class SinusoidalEmbedding(nn.Module):
 
 
 class Conv1dBlock(nn.Sequential):
-    """Conv1d -> GroupNorm -> Mish."""
+    """Conv1d ('same' padding; as a matmul over the live taps at short lengths) -> GroupNorm
+    -> Mish."""
 
     def __init__(self, c_in: int, c_out: int, kernel: int, groups: int) -> None:
         super().__init__(
-            nn.Conv1d(c_in, c_out, kernel, padding=kernel // 2),
+            TapConv1d(c_in, c_out, kernel),
             nn.GroupNorm(groups, c_out),
             nn.Mish(),
         )

@@ -14,6 +14,7 @@ from mp1bench.config import check_choice, check_positive
 from mp1bench.errors import UserError
 from mp1bench.interface import Batch, Policy, Shapes
 from mp1bench.nn.encoder import ObsEncoder
+from mp1bench.nn.tangent import unet_jvp
 from mp1bench.nn.unet import TIME_COMBINES, ConditionalUnet1D
 from mp1bench.policies.fast import FastPredict
 
@@ -63,7 +64,7 @@ class UnetPolicy(Policy):
     actions (B, H, Da) and the encoder's condition, and `sample(cond, noise) -> actions` from
     noise (B, H, Da) (normalised units); optionally `n_times` (how many times the U-Net takes,
     MP1: 2), `version` and `train_defaults`. Reserved (the base class's own): `net`, `unet`,
-    `network`, `encoder`,
+    `network`, `net_jvp`, `encoder`,
     `normalizer`, `config`, `shapes`, `compute_loss`, `predict_action`, `act`,
     `_predict_window`, `enable_fast_inference`, `disable_fast_inference`, `fast_inference`.
     """
@@ -106,6 +107,19 @@ class UnetPolicy(Policy):
     def net(self, sample: torch.Tensor, times: torch.Tensor, cond: torch.Tensor, **kw):
         """Run the U-Net with times (B,) or (B, k) in [0, 1] scaled by `time_scale`."""
         return self.unet(sample, times * self.config.time_scale, cond, **kw)
+
+    def net_jvp(
+        self,
+        sample: torch.Tensor,
+        d_sample: torch.Tensor,
+        times: torch.Tensor,
+        d_times: torch.Tensor,
+        cond: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Return (net(sample, times, cond), its derivative along (d_sample, d_times)) with the
+        condition fixed, by hand (mp1bench.nn.tangent; no autograd graph)."""
+        s = self.config.time_scale
+        return unet_jvp(self.unet, sample, d_sample, times * s, d_times * s, cond)
 
     def encode(self, obs: Batch) -> torch.Tensor:
         """Return the condition (B, C) of the first n_obs_steps of an observation window."""

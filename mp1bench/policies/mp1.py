@@ -14,6 +14,7 @@ from torch.func import jvp
 
 from mp1bench.config import INFERENCE_ONLY, check_choice, check_range
 from mp1bench.interface import Shapes
+from mp1bench.nn.conv import shared_live_weights
 from mp1bench.nn.dispersive import SCALES, dispersive_loss
 from mp1bench.nn.precision import at_least_fp32, in_fp32
 from mp1bench.policies.base import UnetPolicy, UnetPolicyConfig
@@ -99,12 +100,24 @@ def adaptive_loss(u: torch.Tensor, target: torch.Tensor, power: float, eps: floa
 
 
 class MeanFlow:
-    """The MP1 objective and sampler over any net(sample, times (B, 2), cond, return_features)."""
+    """The MP1 objective and sampler over any net(sample, times (B, 2), cond, return_features).
 
-    def __init__(self, cfg: MP1Config, net: Callable, null_cond: nn.Parameter | None) -> None:
+    With `net_jvp(sample, d_sample, times, d_times, cond) -> (out, d_out)` (the U-Net's
+    derivative by hand, mp1bench.nn.tangent) the loss takes the fast path (`_loss_fast`): the
+    same math as the reference path (`torch.func.jvp`, kept for nets without `net_jvp` and as
+    the tests' reference), at about half the cost of a step."""
+
+    def __init__(
+        self,
+        cfg: MP1Config,
+        net: Callable,
+        null_cond: nn.Parameter | None,
+        net_jvp: Callable | None = None,
+    ) -> None:
         self.cfg = cfg
         self.net = net
         self.null_cond = null_cond
+        self.net_jvp = net_jvp
 
     def times(self, r: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
         """Return the (B, 2) time input the net sees for the interval [r, t]."""
@@ -136,28 +149,78 @@ class MeanFlow:
             e = torch.randn(x.shape, generator=generator, device=x.device, dtype=x.dtype)
         if r is None or t is None:
             r, t = sample_times(b, cfg, x.device, x.dtype, generator)
+            n_equal = int(cfg.share_r_equals_t * b)  # the rows sample_times set to r = t
+        else:
+            n_equal = int((r == t).sum())
         bcast = (-1, *([1] * (x.dim() - 1)))
         z = (1 - t.reshape(bcast)) * x + t.reshape(bcast) * e
         v = e - x
-        guided = cfg.cfg_scale != 1.0
+        drop = None
         if cfg.cfg_form == "learned_null":
             drop = torch.rand(b, generator=generator, device=x.device) < cfg.cond_drop_prob
             null = self.null_cond.expand_as(cond)
             cond = torch.where(drop[:, None], null, cond)
-        if guided:
+        if self.net_jvp is None:
+            u, target, features = self._target_reference(z, r, t, v, cond, drop)
+        else:
+            u, target, features = self._target_fast(z, r, t, v, cond, drop, n_equal)
+        return self._total(u, target, features, diagnostics)
+
+    def _guided(self, v: torch.Tensor, u_ref: torch.Tensor, drop: torch.Tensor | None):
+        """Return the CFG-aware velocity w v + (1 - w) u_ref (unconditional rows keep v)."""
+        v_tilde = self.cfg.cfg_scale * v + (1 - self.cfg.cfg_scale) * u_ref
+        if drop is not None:  # learned_null: unconditional samples keep the plain velocity
+            v_tilde = torch.where(drop.reshape(-1, *([1] * (v.dim() - 1))), v, v_tilde)
+        return v_tilde
+
+    def _target_reference(self, z, r, t, v, cond, drop):
+        """Return (u, u_tgt, features) with one `torch.func.jvp` over the whole batch."""
+        cfg = self.cfg
+        if cfg.cfg_scale != 1.0:
             with torch.no_grad():
                 ref = cond if cfg.cfg_form == "released" else self.null_cond.expand_as(cond)
-                u_ref = self.u(z, t, t, ref)
-            v_tilde = cfg.cfg_scale * v + (1 - cfg.cfg_scale) * u_ref
-            if cfg.cfg_form == "learned_null":  # unconditional samples keep the plain velocity
-                v_tilde = torch.where(drop.reshape(bcast), v, v_tilde)
-        else:
-            v_tilde = v
+                v = self._guided(v, self.u(z, t, t, ref), drop)
 
         def u_fn(z_, r_, t_):
             return self.net(z_, self.times(r_, t_), cond, return_features=True)
 
-        u, target, features = meanflow_target(u_fn, z, r, t, v_tilde)
+        return meanflow_target(u_fn, z, r, t, v)
+
+    def _target_fast(self, z, r, t, v, cond, drop, n_equal):
+        """Return (u, u_tgt, features) as `_target_reference` does, from one forward under the
+        graph and, for the rows with r != t only, the CFG reference pass and the JVP by hand.
+
+        Where r = t the target is v~ itself (its JVP term has the factor t - r = 0), and under
+        the released CFG form the reference u(z, t, t | c) is u of that row: both are reused."""
+        cfg = self.cfg
+        b = z.shape[0]
+        u, features = self.net(z, self.times(r, t), cond, return_features=True)
+        # rows with r != t first (stable order, no host synchronisation); a tie r = t among
+        # them is harmless (its JVP term is 0 either way)
+        live = torch.argsort((r == t).to(torch.int8), stable=True)[: b - n_equal]
+        with torch.no_grad(), shared_live_weights():
+            zl, rl, tl = z[live], r[live], t[live]
+            if cfg.cfg_scale != 1.0:
+                if cfg.cfg_form == "released":
+                    u_ref = u.detach().clone()
+                    if n_equal < b:
+                        u_ref[live] = self.u(zl, tl, tl, cond[live])
+                else:
+                    u_ref = self.u(z, t, t, self.null_cond.expand_as(cond))
+                v = self._guided(v, u_ref, drop)
+            with in_fp32(u):
+                target = at_least_fp32(v).clone()
+            if n_equal < b:
+                d_times = self.times(torch.zeros_like(rl), torch.ones_like(tl))
+                _, dudt = self.net_jvp(zl, v[live], self.times(rl, tl), d_times, cond[live])
+                with in_fp32(u):
+                    gap = (tl - rl).reshape(-1, *([1] * (z.dim() - 1)))
+                    target[live] = target[live] - gap * at_least_fp32(dudt)
+        return at_least_fp32(u), target, features
+
+    def _total(self, u, target, features, diagnostics: bool):
+        """Return (loss, logs): the adaptive MeanFlow loss plus the dispersive term."""
+        cfg = self.cfg
         with in_fp32(u):
             mf = adaptive_loss(u, target, cfg.adaptive_power, cfg.adaptive_eps)
         logs = {"loss_meanflow": mf.detach(), "mse": (u - target).detach().pow(2).mean()}
@@ -204,7 +267,7 @@ class MP1Policy(UnetPolicy):
             if config.cfg_form == "learned_null"
             else None
         )
-        self.meanflow = MeanFlow(config, self.net, self.null_cond)
+        self.meanflow = MeanFlow(config, self.net, self.null_cond, self.net_jvp)
 
     @property
     def nfe(self) -> int:

@@ -37,8 +37,9 @@ def choose_device(name: str) -> torch.device:
 def training_device(spec: RunSpec, name: str) -> torch.device:
     """Return the device run `spec` trains on with train.device=`name`. Raises UserError when
     a full-scale profile would fall back to the CPU without device=cpu asked for (hours per
-    epoch at 255M parameters), for precision tf32 or bf16 on a CPU (fp32 there), or as
-    choose_device."""
+    epoch at 255M parameters), for precision tf32 on a CPU (it has none), for bf16 on a GPU
+    without bfloat16 (before Ampere), or as choose_device. bf16 on a CPU runs (autocast; about
+    0.6x of an fp32 step at the cpu profile's size, `make bench-train`)."""
     device = choose_device(name)
     precision = spec.train.get("precision", "fp32")
     if device.type == "cpu" and name != "cpu" and load_profile(spec.profile).full_scale:
@@ -47,8 +48,10 @@ def training_device(spec: RunSpec, name: str) -> torch.device:
             "it on a GPU node (Slurm: --gpus 1, this profile's default) or give device=cpu to "
             "train on the CPU anyway"
         )
-    if device.type == "cpu" and precision != "fp32":
-        raise UserError(f"train.precision={precision} needs a CUDA device; on a CPU use fp32")
+    if device.type == "cpu" and precision == "tf32":
+        raise UserError("train.precision=tf32 needs a CUDA device; on a CPU use fp32 or bf16")
+    if device.type == "cuda" and precision == "bf16" and not torch.cuda.is_bf16_supported():
+        raise UserError("train.precision=bf16: this GPU has no bfloat16; use fp32 or tf32")
     return device
 
 

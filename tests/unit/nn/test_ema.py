@@ -1,5 +1,5 @@
-"""The EMA: its decay schedule and average, and the fused multi-tensor update, the same
-numbers as the per-tensor loop."""
+"""The EMA: its decay schedule and average, and the fused multi-tensor lerp, the same numbers
+as the per-tensor mul_/add_ loop to rounding, and exactly the model at decay 0."""
 
 import copy
 
@@ -28,7 +28,7 @@ def model() -> nn.Module:
     return nn.Sequential(nn.Linear(5, 7), nn.BatchNorm1d(7), nn.Linear(7, 3))
 
 
-def test_fused_update_equals_the_loop_bitwise():
+def test_fused_update_equals_the_loop_to_rounding():
     net = model()
     ema, ref = EMA(net), copy.deepcopy(net)
     for step in range(6):
@@ -44,7 +44,9 @@ def test_fused_update_equals_the_loop_bitwise():
                 avg.copy_(new)
         assert ema.update(net) == decay
         for a, b in zip(ema.model.state_dict().values(), ref.state_dict().values()):
-            assert torch.equal(a, b)
+            torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-6)
+            if decay == 0.0:  # the first updates copy the model exactly
+                assert torch.equal(a, b)
 
 
 def test_one_kernel_per_operation_not_one_per_tensor():
@@ -52,8 +54,8 @@ def test_one_kernel_per_operation_not_one_per_tensor():
     ema = EMA(net)
     with Ops() as ops:
         ema.update(net)
-    assert ops.names.count("_foreach_mul_") == 1 and ops.names.count("_foreach_add_") == 1
-    assert "mul_" not in ops.names and "add_" not in ops.names and "copy_" not in ops.names
+    assert ops.names.count("_foreach_lerp_") == 1
+    assert not {"mul_", "add_", "lerp_", "copy_", "_foreach_mul_"} & set(ops.names)
 
 
 def test_ema_decay_schedule_and_average():

@@ -37,8 +37,11 @@ def test_a_full_scale_run_never_trains_on_the_cpu_unasked(monkeypatch):
     assert training_device(jobs("cpu")[0].spec, "auto").type == "cpu"
     bf16 = expand("smoke", None, None, None, "smoke").jobs[0].spec
     bf16 = type(bf16)(**{**bf16.__dict__, "train": {**bf16.train, "precision": "bf16"}})
-    with pytest.raises(UserError, match="precision=bf16 needs a CUDA device"):
-        training_device(bf16, "auto")
+    assert training_device(bf16, "auto").type == "cpu"  # bf16 autocast runs on a CPU
+    tf32 = type(bf16)(**{**bf16.__dict__, "train": {**bf16.train, "precision": "tf32"}})
+    with pytest.raises(UserError, match="precision=tf32 needs a CUDA device") as err:
+        training_device(tf32, "auto")
+    assert "\n" not in str(err.value)
 
 
 def test_a_paper_sweep_on_this_cpu_machine_is_refused_before_any_run(tmp_path, capsys):

@@ -14,7 +14,7 @@ GPUS ?=
 DRY_RUN ?=
 SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run)
 
-.PHONY: venv test test-fast lint demo bench bench-run-cost gpu-check clean table1 ablations ablations-sweep curves scaling scaling-sweep
+.PHONY: venv test test-fast lint demo bench bench-train bench-run-cost gpu-check clean table1 ablations ablations-sweep curves scaling scaling-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -75,12 +75,18 @@ else
 	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) $(SEED_ARGS) --out results/ablations_$(PROFILE)
 endif
 
-bench: $(STAMP)
-	$(PY) benchmarks/train_step.py
+bench: bench-train
+	$(PY) benchmarks/latency.py
 	$(PY) benchmarks/latency.py
 	$(PY) benchmarks/obs_pipeline.py
 	$(PY) benchmarks/fast_path.py
 	$(PY) benchmarks/train_profile.py
+
+# One optimiser step of each method at the cpu profile's size, this code against the commit
+# before the training fast paths, interleaved; and the training CPU-seconds of short MP1 and
+# DP3 runs, old against new. Writes results/train_step_cpu.md.
+bench-train: $(STAMP)
+	$(PY) benchmarks/train_step.py
 
 # Run cost against a starting commit (BASELINE=<git revision>), on the weights of the finished
 # cpu-profile door-open runs under results/ (run `make demo` first).

@@ -41,6 +41,11 @@ ID_IF_SET = {"id_if_set": True}
 """Field metadata: the field is part of the run_id only when it differs from its default (a
 setting added after runs were recorded leaves their run ids as they are)."""
 
+FINAL_FIRST_EPISODE = 10_000
+"""The first episode index of the final-weights evaluation (train.final_episodes): the
+periodic evaluations use episodes 0 .. eval_episodes - 1, so these seeds are held out of the
+top-5 selection."""
+
 PRECISIONS = ("fp32", "tf32", "bf16")
 """The values of train.precision (mp1bench.nn.precision applies them)."""
 
@@ -197,6 +202,10 @@ class TrainConfig:
     # evaluation episodes run in lockstep with one batched policy call per chunk; part of the
     # run id, as a batched call is not bitwise a batch-1 call (about 1e-6 apart); 1: sequential
     eval_batch: int = 1
+    # after training, the final EMA weights on this many held-out episodes (episode indices
+    # from FINAL_FIRST_EPISODE: env seeds no periodic evaluation uses, the same for every
+    # method), recorded as the variant "final<N>"; 0: none (the paper's protocol has none)
+    final_episodes: int = field(default=0, metadata=ID_IF_SET)
     episode_length: int = 0  # evaluation episode length; 0: the task's own (catalogue)
     # "task": the task's rule on every step; "released": the released runners' view, which sees
     # only the last n_obs_steps steps of each chunk ("any" tasks: success if any chunk's tail
@@ -263,6 +272,7 @@ class TrainConfig:
             )
         check_range("train", "val_ratio", self.val_ratio, 0.0, 0.99)
         check_range("train", "episode_length", self.episode_length, 0, 10**6)
+        check_range("train", "final_episodes", self.final_episodes, 0, 10**6)
         check_choice("train", "success_rule", self.success_rule, ("task", "released"))
         check_choice("train", "device", self.device, ("auto", "cpu", "cuda"))
         check_choice("train", "precision", self.precision, PRECISIONS)

@@ -132,7 +132,7 @@ def check_experiment(exp: dict[str, Any]) -> None:
                 check_type(f"{where}: variant {key}", variant.get(key, {}), dict, "a table")
 
 
-def _task_list(items: list[str]) -> list[str]:
+def task_list(items: list[str]) -> list[str]:
     """Expand "@table1" / "@<suite>" macros into task names (installed suites only)."""
     out: list[str] = []
     for item in items:
@@ -189,7 +189,7 @@ def expand(
             continue
         variants = group.get("variants", [{"name": "default"}])
         for method, task, seed, variant in itertools.product(
-            group["methods"], _task_list(group["tasks"]), group["seeds"], variants
+            group["methods"], task_list(group["tasks"]), group["seeds"], variants
         ):
             if methods and method not in methods or seeds and seed not in seeds:
                 continue
@@ -226,7 +226,7 @@ def _missing_cells(
     for group in exp.get("grid", []):
         if groups and group.get("name", "main") not in groups:
             continue
-        names = [t.split(":")[-1] for t in _task_list(group["tasks"])]
+        names = [t.split(":")[-1] for t in task_list(group["tasks"])]
         for task in (t for t in names if t in out.missing_tasks and (not tasks or t in tasks)):
             for variant in group.get("variants", [{"name": "default"}]):
                 for method in (m for m in group["methods"] if not methods or m in methods):

@@ -21,7 +21,10 @@ def _expansion(args: argparse.Namespace):
     methods = split(args.methods) or None
     for method in methods or []:
         registry.get_policy_class(method)  # an unknown name fails here, with the closest one
-    tasks = [registry.find_task(t)[1].name for t in split(args.tasks)] or None
+    from mp1bench.grid import task_list
+
+    wanted = [t for t in task_list(split(args.tasks)) if not t.startswith("!")]  # @suite macros
+    tasks = [registry.find_task(t)[1].name for t in wanted] or None
     groups = split(args.groups) or None
     exp = expand(args.experiment, tasks, methods, seeds, args.profile, groups)
     if not exp.jobs and (tasks or methods or seeds or groups):
@@ -201,7 +204,9 @@ def add_sweep_and_status(sub: Any) -> None:
             epilog=f"Example: mp1bench {name} table1 --profile cpu --seeds 0 --tasks push reach",
         )
         p.add_argument("experiment", help="smoke | mini | table1 | ablations | curves | path.toml")
-        p.add_argument("--tasks", nargs="+", help="only these tasks (a b or a,b)")
+        p.add_argument(
+            "--tasks", nargs="+", help="only these tasks (a b or a,b; @metaworld: a suite's)"
+        )
         p.add_argument("--methods", nargs="+", help="only these methods (a b or a,b)")
         p.add_argument("--seeds", nargs="+", help="only these seeds (0 1 or 0,1)")
         p.add_argument("--groups", nargs="+", help="only these grid groups (a b or a,b)")

@@ -65,6 +65,9 @@ class TapConv1d(nn.Conv1d):
             return self._conv_forward(x, self.weight, b)
         return conv1d_live_taps(x, self._live_weight(taps), b)
 
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(x)
+
     def _live_weight(self, taps: slice) -> torch.Tensor:
         """Return weight[:, :, taps]: a view, or inside `shared_live_weights` and without
         autograd a contiguous copy made once for the block."""
@@ -92,6 +95,3 @@ def shared_live_weights() -> Iterator[None]:
         yield
     finally:
         _SHARED = outer
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.conv(x)

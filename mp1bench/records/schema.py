@@ -152,6 +152,7 @@ class Summary:
     demo_digest: str = ""
     device: str = ""
     precision: str = "fp32"
+    step_code: int = 1  # the training step's implementation (train.steps.STEP_CODE)
     finished_at: str = ""
     profile_deviations: tuple[str, ...] = ()
     variants: tuple[str, ...] = ()
@@ -172,7 +173,10 @@ class Summary:
         for key in ("seed", "epochs", "steps", "eval_episodes", "top5_mean", "final", "best"):
             if _number(rec, key, where) is None:
                 raise UserError(f"{where}: {key} is null; the record is corrupt")
-        for key in ("infer_ms_median", "nfe", "wall_s", "train_cpu_s", "variants_s", "n_params"):
+        for key in (
+            "infer_ms_median", "nfe", "wall_s", "train_cpu_s", "variants_s", "n_params",
+            "step_code",
+        ):  # fmt: skip
             _number(rec, key, where)
         known = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in rec.items() if k in known}

@@ -7,6 +7,10 @@ calls, env steps and renders together); a job's estimate is its training steps t
 plus its evaluation env steps times the second. Evaluation env steps per episode are those the
 same method measured on the same task where it has run (episodes stop at their success), else
 the method's mean over its other tasks, else the full episode length.
+
+Seconds per training step come from the runs of the current training step (`step_code`,
+train.steps.STEP_CODE) where a method has any at the profile; else from older runs scaled by
+the measured ratio of the two steps (STEP_RATIO).
 """
 
 from __future__ import annotations
@@ -25,6 +29,12 @@ from mp1bench.files import read_json
 from mp1bench.profiles import load_profile
 from mp1bench.records.layout import RECORDS, results_root
 from mp1bench.train import eval_epochs
+from mp1bench.train.steps import STEP_CODE
+
+STEP_RATIO = {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68}
+"""Seconds per step of the current training step (step code 2) over those of step code 1, per
+method: the median paired ratios of `make bench-train` (results/train_step_cpu.md, one
+thread, cpu profile's size). A method not listed (a plugin) is taken at 1."""
 
 
 @dataclass
@@ -35,6 +45,27 @@ class Calibration:
     env_step_s: dict[tuple[str, str], float] = field(default_factory=dict)
     episode_steps: dict[tuple[str, str, str], float] = field(default_factory=dict)  # +task
     runs: int = 0
+    sizes: dict[tuple[str, str], str] = field(default_factory=dict)  # what a step computes
+
+    def key_for(self, spec: Any) -> tuple[str, str] | None:
+        """Return the (method, profile) whose timings estimate `spec`: its own, else those of
+        another profile whose runs of the method compute the same step (same net, batch and
+        points, e.g. cpu for cpu-long); None when there is neither."""
+        key = (spec.method, spec.profile)
+        if key in self.step_s:
+            return key
+        size = step_size(spec.policy, spec.train)
+        same = [k for k, v in self.sizes.items() if k[0] == spec.method and v == size]
+        return min(same) if same else None
+
+
+def step_size(policy: Mapping[str, Any], train: Mapping[str, Any]) -> str:
+    """Return what decides the cost of a training step: the net's sizes, batch and points."""
+    keys = ("down_dims", "blocks_per_level", "mid_blocks", "kernel_size", "time_embed_dim")
+    net = {k: policy.get(k) for k in keys}
+    data = {k: train.get(k) for k in ("batch_size", "num_points", "precision")}
+    data["precision"] = data["precision"] or "fp32"
+    return json.dumps([net, data], sort_keys=True)
 
 
 def _calibrate_run(
@@ -42,8 +73,11 @@ def _calibrate_run(
     device: str | None,
     sums: dict[tuple[str, str], list[float]],
     per_task: dict[tuple[str, str, str], list[float]],
+    current: dict[tuple[str, str], list[float]],
+    sizes: dict[tuple[str, str], str],
 ) -> None:
-    """Add one finished run's training and evaluation time to `sums` and `per_task`; raise
+    """Add one finished run's training and evaluation time to `sums` and `per_task`, and its
+    training time to `current` too when the current training step trained it; raise
     ValueError for a run that cannot calibrate (no env steps recorded, another device)."""
     summ = read_json(summary_path)
     evals = [json.loads(line) for line in (summary_path.parent / "evals.jsonl").open()]
@@ -52,11 +86,17 @@ def _calibrate_run(
     if device and str(summ.get("device", "cpu")).split(":")[0] != device:
         raise ValueError("another device")
     key = (str(summ["method"]), str(summ["profile"]))
+    sizes[key] = step_size(summ.get("policy_config", {}), summ.get("train_config", {}))
     eval_s = sum(float(e["eval_s"]) for e in evals)
     env_steps = sum(sum(e["steps"]) for e in evals)
     s = sums[key]
-    s[0] += float(summ["wall_s"]) - eval_s
+    train_s = float(summ["wall_s"]) - eval_s
+    ratio = 1.0 if summ.get("step_code", 1) >= STEP_CODE else STEP_RATIO.get(key[0], 1.0)
+    s[0] += train_s * ratio
     s[1] += float(summ["steps"])
+    if summ.get("step_code", 1) >= STEP_CODE:
+        current[key][0] += train_s
+        current[key][1] += float(summ["steps"])
     s[2] += eval_s
     s[3] += env_steps
     t = per_task[(*key, str(summ["task"]))]
@@ -70,15 +110,18 @@ def calibrate(results: str | Path | None = None, device: str | None = None) -> C
     ("cuda", "cpu"), of the runs that trained on that kind of device only."""
     sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0, 0.0])
     per_task: dict[tuple[str, str, str], list[float]] = defaultdict(lambda: [0.0, 0.0])
+    current: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0.0])
     cal = Calibration()
     base = results_root(results) / RECORDS
     for summary_path in sorted(base.glob("*/summary.json")) if base.exists() else []:
         try:
-            _calibrate_run(summary_path, device, sums, per_task)
+            _calibrate_run(summary_path, device, sums, per_task, current, cal.sizes)
         except (OSError, ValueError, KeyError, TypeError, AttributeError, UserError):
             continue  # a corrupt or partial record calibrates nothing
         cal.runs += 1
     for key, (train_s, steps, eval_s, env_steps) in sums.items():
+        if current[key][1]:  # runs of the current step: they alone say what a step costs
+            train_s, steps = current[key]
         cal.step_s[key] = train_s / max(steps, 1)
         cal.env_step_s[key] = eval_s / max(env_steps, 1)
     for key, (env_steps, episodes) in per_task.items():
@@ -87,6 +130,8 @@ def calibrate(results: str | Path | None = None, device: str | None = None) -> C
 
 
 def _episode_steps(cal: Calibration, method: str, profile: str, task: str, full: int) -> float:
+    """Return the env steps an evaluation episode of `task` takes: as measured for the task,
+    else the method's mean over its tasks (at `profile`, the calibrating profile), else full."""
     if (method, profile, task) in cal.episode_steps:
         return cal.episode_steps[(method, profile, task)]
     others = [v for (m, p, _t), v in cal.episode_steps.items() if (m, p) == (method, profile)]
@@ -102,16 +147,16 @@ def estimate(jobs: Iterable[Any], cal: Calibration, windows_per_demo: int = 200)
         if job.runtime:
             continue
         spec = job.spec
-        key = (spec.method, spec.profile)
-        if key not in cal.step_s:
+        key = cal.key_for(spec)
+        if key is None:
             missing.add(spec.method)
             continue
         cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
         length = int(cfg.episode_length or spec.task_settings.get("episode_length", 200))
         n_train = math.ceil(cfg.n_demos * (1 - cfg.val_ratio))
         steps = (cfg.epochs + 1) * math.ceil(n_train * windows_per_demo / cfg.batch_size)
-        ep_steps = _episode_steps(cal, spec.method, spec.profile, spec.task, length)
-        episodes = len(eval_epochs(cfg)) * cfg.eval_episodes
+        ep_steps = _episode_steps(cal, spec.method, key[1], spec.task, length)
+        episodes = len(eval_epochs(cfg)) * cfg.eval_episodes + cfg.final_episodes
         row = per.setdefault(spec.method, {"runs": 0, "train_h": 0.0, "eval_h": 0.0})
         row["runs"] += 1
         row["train_h"] += steps * cal.step_s[key] / 3600
@@ -264,10 +309,12 @@ def timings(profile: str, results: str | Path | None = None) -> Timings:
     full-scale profile), else a `latency --train` measurement on its device, else none."""
     full = load_profile(profile).full_scale
     cal = calibrate(results, device="cuda" if full else None)
-    if any(p == profile for _m, p in cal.step_s):
+    own = any(p == profile for _m, p in cal.step_s)
+    if own or (not full and cal.step_s):  # else runs of a profile with the same step
         unit = "GPU hours" if full else "single-thread hours"
+        alike = "" if own else f" (none of {profile}: of profiles computing the same step)"
         return Timings(
-            f"{cal.runs} finished runs here{' on a GPU' if full else ''}",
+            f"{cal.runs} finished runs here{' on a GPU' if full else ''}{alike}",
             lambda jobs: format_estimate(estimate(jobs, cal), cal, unit),
             lambda job: _hours(estimate([job], cal), "uncalibrated"),
         )

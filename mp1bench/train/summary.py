@@ -12,6 +12,7 @@ from mp1bench.config import to_dict
 from mp1bench.host import where
 from mp1bench.profiles import load_profile
 from mp1bench.records import SCHEMA, Summary, protocols
+from mp1bench.train.steps import STEP_CODE
 
 
 def run_summary(
@@ -52,6 +53,7 @@ def run_summary(
             "train_cpu_s": train_cpu,
             "device": str(trainer.device),
             "precision": trainer.cfg.precision,
+            "step_code": STEP_CODE,
             "where": where(),
             "finished_at": datetime.now(UTC).isoformat(),
             "policy_config": to_dict(trainer.pcfg),

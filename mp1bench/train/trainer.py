@@ -20,7 +20,7 @@ import torch
 from tqdm.auto import tqdm
 
 from mp1bench import registry
-from mp1bench.config import RunSpec, eval_epochs, to_dict
+from mp1bench.config import FINAL_FIRST_EPISODE, RunSpec, eval_epochs, to_dict
 from mp1bench.data.demos import DemosStopped, generate_demos
 from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
@@ -331,6 +331,21 @@ class Trainer:
             )
         return True
 
+    def _evaluate_held_out(self, model: torch.nn.Module) -> list[str]:
+        """Evaluate the final EMA weights on train.final_episodes held-out episodes (from
+        FINAL_FIRST_EPISODE), recorded as the variant "final<N>" once; return its name, or
+        none when the setting is 0."""
+        n = self.cfg.final_episodes
+        if not n:
+            return []
+        name = f"final{n}"
+        if self.records.variant(name) is None:
+            episodes = range(FINAL_FIRST_EPISODE, FINAL_FIRST_EPISODE + n)
+            with isolated_rng():
+                rec = self.evaluator.evaluate(model, seeds=self.evaluator.seeds(episodes))
+            self.records.append_variant(name, Evaluation.of(rec, name=name, epoch=self.cfg.epochs))
+        return [name]
+
     def _finish(
         self, model: torch.nn.Module, step: int, wall: float, train_cpu: float | None = None
     ) -> dict[str, Any]:
@@ -338,6 +353,7 @@ class Trainer:
         checkpoint; return the summary."""
         started = time.perf_counter()
         variants = evaluate_variants(self.records, model, self.pcfg, self.evaluator, self.variants)
+        variants += self._evaluate_held_out(model)
         summary = dataclasses.replace(
             run_summary(self, model, step, wall, train_cpu),
             variants=tuple(variants),

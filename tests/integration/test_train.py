@@ -153,3 +153,23 @@ def test_sigterm_during_demo_generation_stops_before_training(tmp_path, monkeypa
     assert not list((tmp_path / "data").rglob("*.zarr"))  # nothing half-written
     run = RunDir.of(spec.run_id, tmp_path / "results")
     assert not run.ckpt.exists() and not run.done and not run.error.exists()
+
+
+def test_the_final_weights_are_evaluated_on_held_out_episodes_once(tmp_path, data_root):
+    """train.final_episodes=N: after training, the final EMA weights on N episodes from
+    FINAL_FIRST_EPISODE (seeds no periodic evaluation uses), recorded as variant finalN; a
+    setting of its own in the run id, and a second train call evaluates nothing again."""
+    from mp1bench.config import FINAL_FIRST_EPISODE
+
+    args = [*smoke_args(tmp_path, data_root), "final_episodes=2"]
+    assert main(args) == 0
+    spec, *_ = resolve("mp1", "reach", 0, "smoke", ["final_episodes=2"])
+    assert spec.run_id != resolve("mp1", "reach", 0, "smoke")[0].run_id
+    run = RunDir.of(spec.run_id, tmp_path)
+    summary = json.loads(run.summary.read_text())
+    assert "final2" in summary["variants"]
+    (held_out,) = read_jsonl(run.extra_evals / "final2.jsonl")
+    want = [eval_seed(0, e) for e in range(FINAL_FIRST_EPISODE, FINAL_FIRST_EPISODE + 2)]
+    assert held_out["seeds"] == want and len(held_out["success"]) == 2
+    assert not set(want) & {s for ev in read_jsonl(run.evals) for s in ev["seeds"]}
+    assert main(args) == 0 and len(read_jsonl(run.extra_evals / "final2.jsonl")) == 1

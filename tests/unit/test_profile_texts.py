@@ -46,7 +46,7 @@ PATTERNS = {  # what a description says -> the count it must equal
 }
 
 
-@pytest.mark.parametrize("profile", ["smoke", "cpu", "paper"])
+@pytest.mark.parametrize("profile", ["smoke", "cpu", "cpu-long", "paper"])
 def test_a_profiles_description_states_its_settings_counts(profile):
     text = load_profile(profile).description
     want = counts(profile)
@@ -63,9 +63,12 @@ def test_a_profiles_description_states_its_settings_counts(profile):
 def test_the_readmes_profile_table_states_the_settings_counts():
     rows = {
         m.group(1): m.group(2)
-        for m in re.finditer(r"^\| `(\w+)` \| ([^|]+) \|", README.read_text(), re.M)
+        for m in re.finditer(r"^\| `([\w-]+)` \| ([^|]+) \|", README.read_text(), re.M)
     }
-    cpu, smoke = counts("cpu"), counts("smoke")
+    cpu, smoke, long = counts("cpu"), counts("smoke"), counts("cpu-long")
+    assert f"{long['steps']:,} steps" in rows["cpu-long"]
+    assert f"{long['episodes']} episodes at six evaluations" in rows["cpu-long"]
+    assert long["evaluations"] == 6
     assert f"{cpu['steps']:,} steps" in rows["cpu"]
     assert f"{cpu['episodes']} episodes at six evaluations" in rows["cpu"]
     assert cpu["evaluations"] == 6

@@ -10,6 +10,7 @@ import pytest
 import torch
 from torch import nn
 from torch.func import jvp
+from torch.utils._python_dispatch import TorchDispatchMode
 
 from mp1bench.config import TrainConfig
 from mp1bench.interface import Shapes
@@ -49,6 +50,30 @@ def test_the_live_taps_conv_is_nn_conv1d_in_values_and_gradients(length):
         torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
     with torch.no_grad():  # the no-grad path (a copy of the live taps) agrees too
         torch.testing.assert_close(fast(x), y2, rtol=1e-12, atol=1e-12)
+
+
+class Ops(TorchDispatchMode):
+    """Records the names of the aten ops run under it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.names: set[str] = set()
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        self.names.add(func.overloadpacket.__name__)
+        return func(*args, **(kwargs or {}))
+
+
+@pytest.mark.parametrize("length,matmul", [(1, True), (2, True), (4, False)])
+def test_the_conv_takes_the_path_its_rule_picks_forward_and_backward(length, matmul):
+    conv = TapConv1d(8, 8, 5)
+    x = torch.randn(2, 8, length, requires_grad=True)
+    for grad in (True, False):
+        with torch.set_grad_enabled(grad), Ops() as ops:
+            y = conv(x)
+            if grad:
+                y.sum().backward()
+        assert ("convolution" in ops.names) != matmul, (length, grad, sorted(ops.names))
 
 
 PROFILES = ("smoke", "cpu", "paper", "released")

@@ -6,13 +6,18 @@ import pytest
 
 from mp1bench.profiles import resolve
 from mp1bench.runner import Job
-from mp1bench.runner.cost import calibrate, estimate, time_left
+from mp1bench.runner.cost import STEP_RATIO, calibrate, estimate, time_left
+from mp1bench.train.steps import STEP_CODE
 
 
-def write_run(root, name, method, task, wall_s, steps, evals):
+def write_run(root, name, method, task, wall_s, steps, evals, step_code=STEP_CODE):
+    """Write a finished run's summary and evaluations (step_code None: a record from before
+    the field, trained by the first training step)."""
     run = root / "records" / name
     run.mkdir(parents=True)
     summary = {"method": method, "task": task, "profile": "cpu", "wall_s": wall_s, "steps": steps}
+    if step_code is not None:
+        summary["step_code"] = step_code
     (run / "summary.json").write_text(json.dumps(summary))
     (run / "evals.jsonl").write_text("".join(json.dumps(e) + "\n" for e in evals))
 
@@ -55,3 +60,13 @@ def test_time_left_counts_the_epochs_and_evaluations_still_to_come(tmp_path):
     assert time_left(job, {"evals": 0, "expected": 6}, cal) is None  # no epoch trained yet
     dp3 = Job(resolve("dp3", "door-open", 0, "cpu")[0], "main", "default")
     assert time_left(dp3, start, cal) is None  # no finished DP3 run to calibrate on
+
+
+def test_older_runs_calibrate_at_the_measured_step_ratio_until_current_runs_exist(tmp_path):
+    evals = [{"eval_s": 20.0, "steps": [100, 100]}]
+    write_run(tmp_path, "old", "mp1", "door-open", 100.0, 1000, evals, step_code=None)
+    assert calibrate(tmp_path).step_s[("mp1", "cpu")] == pytest.approx(0.08 * STEP_RATIO["mp1"])
+    write_run(tmp_path, "new", "mp1", "door-open", 50.0, 1000, evals)
+    cal = calibrate(tmp_path)
+    assert cal.runs == 2 and cal.step_s[("mp1", "cpu")] == pytest.approx(0.03)  # the new alone
+    assert cal.env_step_s[("mp1", "cpu")] == pytest.approx(40.0 / 400)  # both evaluate alike

@@ -25,12 +25,39 @@ REPORTS = [  # (title, report folder, figure)
 ]
 
 
+LONG = ("Table 1 at 10,080 steps (the cpu-long profile)", "results/table1_cpu-long",
+        "figures/budgets.png")  # fmt: skip
+
+
+def _long_ready() -> bool:
+    """Return True once MP1 and DP3 are done on every Meta-World task of the cpu-long Table 1
+    (its tiers table): from then on its section leads the block."""
+    tiers = ROOT / LONG[1] / "tables" / "tiers.csv"
+    if not tiers.exists():
+        return False
+    import pandas as pd
+
+    rows = pd.read_csv(tiers).set_index("Method")
+    done = [rows.loc[m, "metaworld"].split(" / ") for m in ("MP1", "DP3") if m in rows.index]
+    return len(done) == 2 and all(a == b for a, b in done)
+
+
+def reports() -> list[tuple[str, str, str]]:
+    """Return the reports of the block in order: the cpu-long Table 1 first once its first
+    tier is done, else after the others while it is under way (when it has a report)."""
+    if not (ROOT / LONG[1] / "REPORT.md").exists():
+        return REPORTS
+    if _long_ready():
+        return [LONG, *REPORTS]
+    return [*REPORTS, (LONG[0] + ": under way", *LONG[1:])]
+
+
 def _section(title: str, folder: str, figure: str) -> list[str]:
     base = ROOT / folder
     lines = [f"### {title}", ""]
     if not (base / "REPORT.md").exists():
         return [*lines, f"No report yet: `{folder}` has none.", ""]
-    for name in ("summary.md", "headline.md"):
+    for name in ("summary.md", "headline.md", "budget_means.md"):
         part = base / "tables" / name
         if part.exists():
             lines += [part.read_text().strip(), ""]
@@ -42,7 +69,7 @@ def _section(title: str, folder: str, figure: str) -> list[str]:
 def block() -> str:
     """Return the block between the markers, markers included."""
     lines = [BEGIN, ""]
-    for title, folder, figure in REPORTS:
+    for title, folder, figure in reports():
         lines += _section(title, folder, figure)
     return "\n".join([*lines, END])
 

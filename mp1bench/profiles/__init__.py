@@ -42,6 +42,7 @@ class Profile:
 
     reduced: bool = True  # a smaller scale than the paper's, whose numbers are not comparable
     scratch: bool = False  # throwaway runs (smoke): their records are kept where git ignores them
+    compare_with: str = ""  # a profile of another budget its reports set beside (cpu-long: cpu)
 
     @property
     def full_scale(self) -> bool:
@@ -71,10 +72,13 @@ def load_profile(name: str) -> Profile:
         suite=data.get("suite", {}),
         reduced=bool(data.get("reduced", bool(data.get("deviations")))),
         scratch=bool(data.get("scratch", False)),
+        compare_with=str(data.get("compare_with", "")),
     )
 
 
-PROFILE_KEYS = ("description", "deviations", "reduced", "scratch", "train", "policy", "suite")
+PROFILE_KEYS = (
+    "description", "deviations", "reduced", "scratch", "compare_with", "train", "policy", "suite",
+)  # fmt: skip
 
 
 def check_profile(name: str, data: dict[str, Any]) -> None:

@@ -6,6 +6,7 @@ and the summary on top."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -258,7 +259,8 @@ def summary_lines(
             if one_seed
             else ""
         )
-        + "one evaluation of 10 episodes has a standard error of up to 16 points, and top-5 "
+        + f"one evaluation of {eps[-1] if eps else 10} episodes has a standard error of up to "
+        f"{50 / math.sqrt(eps[-1] if eps else 10):.0f} points, and top-5 "
         "averages five such evaluations of one run. Differences of a few points between "
         "methods on one task are noise; the suite-level IQM and probability of improvement are "
         "the numbers to read.",

@@ -17,6 +17,7 @@ import pandas as pd
 
 from mp1bench.errors import UserError
 from mp1bench.grid import load_experiment
+from mp1bench.profiles import load_profile
 from mp1bench.records import protocols
 from mp1bench.records.layout import no_records_note
 from mp1bench.records.layout import results_root as _root
@@ -24,6 +25,7 @@ from mp1bench.report import aggregate as agg
 from mp1bench.report import beside_paper as bp
 from mp1bench.report import plots
 from mp1bench.report import tables as tb
+from mp1bench.report.budgets import budget_lines
 from mp1bench.report.collect import collect
 from mp1bench.report.figure_defs import FIGURE_GROUPS, FIGURES
 from mp1bench.report.job import ReportJob
@@ -167,6 +169,9 @@ def _build_standard(job: ReportJob) -> None:
     lines = _header_lines(exp, df, main, corr)
     lines += _table_lines(df, tasks, root, exp.get("reference"), out_dir / "tables")
     lines += _figure_lines(df, tasks, points, corr, out_dir / "figures")
+    compare = load_profile(job.profile).compare_with if job.profile else ""
+    if compare:  # a longer budget of another profile: the two side by side, top-5 vs final
+        lines += budget_lines(df, job, compare, out_dir / "tables", out_dir / "figures")
     head = bp.headline_table(main)
     if len(head):  # what the README shows (scripts/readme_results.py)
         caption = tb.caption_of(

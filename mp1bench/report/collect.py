@@ -45,6 +45,8 @@ COLUMNS = [
     "n_params",
     "profile_deviations",
     "videos",  # the final evaluation's rollout videos (paths), when the run saved any
+    "held_out",  # the final weights' success on held-out episodes (train.final_episodes)
+    "held_out_n",  # how many held-out episodes
 ]
 
 
@@ -117,7 +119,11 @@ def _read_run(
         return {"state": "missing", "detail": f"incomplete: no evaluation of epochs {lost}"}
     evals = records.evaluations()
     rates = [e.success_rate for e in evals]
+    n_held = int(spec.train.get("final_episodes", 0) or 0)
+    held = records.variant(f"final{n_held}") if n_held else None
     return {
+        "held_out": held.success_rate if held else None,
+        "held_out_n": held.n if held else None,
         "state": "done",
         "detail": "",
         "profile": summ.profile,

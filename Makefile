@@ -12,7 +12,9 @@ SEED_ARGS := $(if $(SEEDS),--seeds $(SEEDS))
 # what would run (jobs, resources, time limit, cost) and builds no report
 GPUS ?=
 DRY_RUN ?=
-SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run)
+# Slurm options passed on to the sweep, e.g. SLURM_ARGS="--partition gpu --slurm-extra account=lab"
+SLURM_ARGS ?=
+SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run) $(SLURM_ARGS)
 
 .PHONY: venv test test-fast lint demo bench bench-train bench-run-cost gpu-check clean table1 ablations ablations-sweep curves scaling scaling-sweep
 
@@ -37,15 +39,21 @@ test-fast: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
-# The main job: the `mini` experiment (4 methods x door-open, button-press, seed 0) at the cpu
-# profile, two runs at a time with one thread each, then its report.
+# The main job: MP1 trained from scratch on door-open at the cpu profile into results/demo/
+# (git ignores it; the committed records stay as they are), its weights re-evaluated at NFE 2,
+# loaded and run for one episode; then the `mini` experiment (4 methods x door-open,
+# button-press, seed 0: committed records, or trained two at a time) and its report.
+DEMO_RUN := 4e21296a5cc3
 demo: $(STAMP)
+	$(VENV)/bin/mp1bench train mp1 door-open --profile cpu --seed 0 --results results/demo
+	$(VENV)/bin/mp1bench eval $(DEMO_RUN) --results results/demo --episodes 5 nfe=2
+	$(VENV)/bin/python examples/act.py results/demo/runs/$(DEMO_RUN)
 	$(VENV)/bin/mp1bench sweep mini --jobs 2
 	$(VENV)/bin/mp1bench report mini
 
 table1 curves: $(STAMP)
 	$(VENV)/bin/mp1bench sweep $@ --profile $(PROFILE) --executor $(EXECUTOR) --jobs $(JOBS) $(SWEEP_ARGS)
-	$(if $(DRY_RUN),,$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE))
+	$(if $(DRY_RUN),,$(if $(filter slurm,$(EXECUTOR)),@echo "submitted: the runs train on the cluster; follow them with 'mp1bench status $@ --profile $(PROFILE)' and once they are done build the report with 'mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)'",$(VENV)/bin/mp1bench report $@ --profile $(PROFILE) $(SEED_ARGS) --out results/$@_$(PROFILE)))
 
 # The ablations report from the records there are (committed or not), training nothing: seed 0
 # unless SEEDS says otherwise (the committed cpu report is seed 0's; its 210 runs of three seeds
@@ -98,7 +106,7 @@ bench-run-cost: $(STAMP)
 # the sweep's cost model reads it), 300 paper-profile training steps per method in fp32, tf32
 # and bf16, an EGL render; one Markdown file. Without CUDA: what it can, and what it skipped.
 gpu-check: $(STAMP)
-	$(PY) benchmarks/gpu_check.py --out results/gpu_check.md
+	$(PY) benchmarks/gpu_check.py --out results/reports/gpu_check.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

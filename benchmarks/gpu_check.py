@@ -153,7 +153,9 @@ def egl_render(frames: int = 100) -> list[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default="results/gpu_check.md", help="the Markdown file written")
+    ap.add_argument(
+        "--out", default="results/reports/gpu_check.md", help="the Markdown file written"
+    )
     ap.add_argument("--results", default="results", help="results root (latency/ goes there)")
     ap.add_argument("--steps", type=int, default=300, help="training steps per method")
     ap.add_argument("--skip-tests", action="store_true", help="leave the tests out")

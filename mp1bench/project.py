@@ -35,10 +35,16 @@ def project_root() -> Path | None:
 
 def default_root(name: str, env: str, root: str | Path | None = None) -> Path:
     """Return `root` if given, else $`env` if set, else <project>/`name` (./`name` outside a
-    project)."""
+    project). Raises UserError when that path is a file, not a folder."""
     if root is not None:
-        return Path(root)
-    if os.environ.get(env):
-        return Path(os.environ[env])
-    project = project_root()
-    return project / name if project is not None else Path(name)
+        path = Path(root)
+    elif os.environ.get(env):
+        path = Path(os.environ[env])
+    else:
+        project = project_root()
+        path = project / name if project is not None else Path(name)
+    if path.exists() and not path.is_dir():
+        from mp1bench.errors import UserError
+
+        raise UserError(f"{path} is a file, not a folder: give a folder for the {name} root")
+    return path

@@ -164,7 +164,7 @@ def _running_line(jobs: list, results) -> str:
 
 
 def _print_status(exp, results) -> int:
-    from mp1bench.records.layout import no_records_note
+    from mp1bench.records.layout import no_records_note, results_root
     from mp1bench.runner.status import describe, job_state, with_time_left
 
     if note := no_records_note(results):
@@ -185,6 +185,7 @@ def _print_status(exp, results) -> int:
     print(
         f"{exp.name} [{exp.profile}]: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
     )
+    print(f"records read from {results_root(results).resolve()}")
     return 0
 
 

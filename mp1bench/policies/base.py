@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 import torch
 
 from mp1bench.config import check_choice, check_positive
@@ -140,11 +141,19 @@ class UnetPolicy(Policy):
     ) -> torch.Tensor:
         """Return actions (B, n_action_steps, Da) in env units: encode, sample, unnormalise.
 
-        The initial noise is `noise` when given, else drawn from N(0, I) with `generator` (on
-        the generator's device, then moved to the policy's). With `enable_fast_inference`, calls
-        of the enabled batch size reuse a noise buffer and, where enabled, a CUDA graph or a
-        compiled function; the numbers are those of the plain path for the same noise.
+        `obs` holds point_cloud (B, To, N, 3) and agent_pos (B, To, Ds) as tensors or numpy
+        arrays (a numpy batch gives a numpy result). The initial noise is `noise` when given,
+        else drawn from N(0, I) with `generator` (on the generator's device, then moved to the
+        policy's). With `enable_fast_inference`, calls of the enabled batch size reuse a noise
+        buffer and, where enabled, a CUDA graph or a compiled function; the numbers are those
+        of the plain path for the same noise.
         """
+        if any(isinstance(v, np.ndarray) for v in obs.values()):
+            ref = self._param_like()
+            tensors = {
+                k: torch.as_tensor(v, dtype=ref.dtype, device=ref.device) for k, v in obs.items()
+            }
+            return self.predict_action(tensors, generator, noise).cpu().numpy()
         with torch.inference_mode():
             fast = self._fast
             if fast is not None and fast.accepts(obs, noise):

@@ -39,7 +39,7 @@ def _job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
         return {**row, **records.state(job.spec)}
     done = records.variant(job.variant)
     if done is not None:
-        return {**row, "state": "done", "success": done.success_rate}
+        return {**row, "state": "done", "success": done.success_rate, "variant_of": job.variant}
     if run.variant_error(job.variant).exists():
         err = read_json(run.variant_error(job.variant)).get("error", "")
         return {**row, "state": "failed", "error": err}
@@ -52,8 +52,9 @@ def describe(state: dict[str, Any]) -> str:
     """Return the words after a job's state in `status`: its score, how far its training and
     its evaluations have got, or its error."""
     parts = []
-    if "success" in state:
-        parts.append(f"top-5 {state['success']:.2f}")
+    if "success" in state:  # a variant is one re-evaluation of the final weights, not a top-5
+        score = "re-evaluation" if state.get("variant_of") else "top-5"
+        parts.append(f"{score} {state['success']:.2f}")
     if "expected" in state and state["state"] != "done":
         if "epoch" in state:
             parts.append(f"epoch {state['epoch']}/{state['epochs']}")

@@ -79,3 +79,36 @@ def test_the_report_targets_train_nothing(target):
         cwd=ROOT, capture_output=True, text=True, check=True,
     ).stdout  # fmt: skip
     assert f"scripts/{target}.sh" in sweep
+
+
+def test_the_demo_run_the_readme_and_makefile_name_is_the_demo_trains():
+    """`make demo` trains MP1 on door-open at the cpu profile, seed 0: the run id the README's
+    examples and the Makefile name is that run's (a changed spec would leave them stale)."""
+    from mp1bench.profiles import resolve
+
+    run_id = resolve("mp1", "door-open", 0, "cpu")[0].run_id
+    makefile = (ROOT / "Makefile").read_text()
+    assert f"DEMO_RUN := {run_id}" in makefile
+    assert "train mp1 door-open --profile cpu --seed 0 --results results/demo" in makefile
+    readme = README.read_text()
+    assert readme.count(run_id) >= 3 and "results/demo" in readme
+
+
+def test_the_readmes_python_snippet_runs_on_a_trained_run(tmp_path):
+    """The README's Python block, with the demo run's path pointed at a smoke run trained
+    here (same code path, tiny net): it loads, builds its inputs from policy.shapes and acts."""
+    import os
+
+    from mp1bench.cli import main
+    from mp1bench.profiles import resolve
+
+    results = tmp_path / "results"
+    args = ["train", "mp1", "reach", "--profile", "smoke", "--results", str(results)]
+    assert main([*args, "--data", str(tmp_path / "data")]) == 0
+    run = results / "runs" / resolve("mp1", "reach", 0, "smoke")[0].run_id
+    (block,) = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    demo = re.search(r'load_policy\("([^"]+)"\)', block).group(1)
+    assert os.path.basename(demo) == resolve("mp1", "door-open", 0, "cpu")[0].run_id
+    scope: dict = {}
+    exec(block.replace(demo, str(run)), scope)  # noqa: S102
+    assert scope["actions"].shape == (1, 3, 4) and scope["policy"].run_spec.task == "reach"

@@ -61,7 +61,7 @@ table1 curves: $(STAMP)
 ablations: $(STAMP)
 	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) --seeds $(or $(SEEDS),0) --out results/ablations_$(PROFILE)
 
-# The scaling experiment (the cpu profile trained 15x longer, ~65 single-thread hours for its 48 runs):
+# The scaling experiment (the cpu profile trained 15x longer, ~42 single-thread hours for its 48 runs):
 # `make scaling` builds its report from the records there are (committed or not), training
 # nothing; `make scaling-sweep` runs what is left, in the order that answers it soonest
 # (scripts/scaling.sh; start it twice for two workers), then the report.

@@ -126,11 +126,11 @@ def ours_vs_paper(main: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
             )
     points = pd.DataFrame(pts, columns=["method", "column", "kind", "ours", "paper", "tasks"])
     corr: dict[str, float] = {}
-    if len(points) >= 3:
+    if len(points) >= 5:  # a rank correlation of fewer points says next to nothing
         corr["ours_vs_paper_rho"] = float(sps.spearmanr(points.ours, points.paper).statistic)
     mw = done[done.difficulty.isin(DIFFICULTY_RANK)]
     per_task = mw.groupby("task").agg(mean=("mean", "mean"), difficulty=("difficulty", "first"))
-    if per_task.difficulty.nunique() >= 2:
+    if per_task.difficulty.nunique() >= 2 and len(per_task) >= 5:
         rank = per_task.difficulty.map(DIFFICULTY_RANK)
         corr["difficulty_rho"] = float(sps.spearmanr(per_task["mean"], rank).statistic)
         corr["difficulty_tasks"] = float(len(per_task))

@@ -101,21 +101,36 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
     return _save(fig, path, subtitle)
 
 
+MARKERS = ("o", "s", "^", "D", "v", "P")
+DASHES = ("-", "--", "-.", ":")
+
+
 def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
     """Draw success (%) over epochs per task (one panel each) and method, with a band of one
-    std over seeds (columns method, task, epoch, mean, std)."""
+    std over seeds (columns method, task, epoch, mean, std); each method has its own marker
+    and dash and sits a hair apart sideways, so that methods with equal values stay visible."""
     tasks = list(dict.fromkeys(curves["task"]))
     ncol = min(len(tasks), 4)
     nrow = -(-len(tasks) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=FIGSIZE, squeeze=False, sharey=True)
     colours = method_colours(list(curves["method"]))
+    methods = list(dict.fromkeys(curves["method"]))
+    span = max(1.0, float(curves["epoch"].max() - curves["epoch"].min()))
     for ax, task in zip(axes.flat, tasks):
         for method, c in curves[curves["task"] == task].groupby("method", sort=False):
+            i = methods.index(method)  # equal values stay visible: own marker, dash, offset
+            shift = (i - (len(methods) - 1) / 2) * 0.012 * span
             line = ax.plot(
-                c["epoch"], c["mean"], marker="o", ms=3, label=method, color=colours[method]
+                c["epoch"] + shift,
+                c["mean"],
+                marker=MARKERS[i % len(MARKERS)],
+                linestyle=DASHES[i % len(DASHES)],
+                ms=3.5,
+                label=method,
+                color=colours[method],
             )[0]
             ax.fill_between(
-                c["epoch"],
+                c["epoch"] + shift,
                 c["mean"] - c["std"].fillna(0),
                 c["mean"] + c["std"].fillna(0),
                 alpha=0.2,
@@ -254,7 +269,8 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
     ax.set_xlim(-2, 102)
     ax.set_xlabel("success rate (%): filled ours, hollow the paper's (same scale)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
+    # the legend beside the axes, where it covers no marker
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     return _save(fig, path, subtitle)
 
 

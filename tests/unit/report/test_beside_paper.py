@@ -22,3 +22,16 @@ def test_methods_are_ranked_over_the_tasks_every_method_has():
     assert "2 tasks that not every method has yet are left out" in first
     none_shared = main[main.task != "door-open"]
     assert _order_lines(none_shared)[0].startswith("- No task has a number for every method")
+
+
+def test_no_rank_correlation_is_given_over_fewer_than_five_points():
+    from mp1bench.report.beside_paper import ours_vs_paper
+
+    def main(tasks):
+        rows = [(m, t, "easy", 50.0 + i) for i, m in enumerate(["mp1", "dp3"]) for t in tasks]
+        frame = pd.DataFrame(rows, columns=["method", "task", "difficulty", "mean"])
+        return frame.assign(n_done=1)
+
+    points, corr = ours_vs_paper(main(["door-open", "button-press"]))
+    assert len(points) == 2 and "ours_vs_paper_rho" not in corr  # one group, two methods
+    assert "difficulty_rho" not in corr

@@ -2,13 +2,15 @@
 commit (default: the one before the training fast paths), interleaved in one run.
 
 Two worker processes (benchmarks/_train_step_worker.py), one per version, one thread each,
-same weights, batch and seeds, take turns: for each round and method the baseline times
-`--steps` steps, then this code (the order alternates between rounds), so drift in the host's
-speed hits both alike. Prints and writes (default results/train_step_cpu.md) the min and median
-seconds per step of each, and the median of the paired ratios new / old, with the load average
-before and after; `--bf16` adds this code at precision=bf16 (a different setting: other numbers).
-`--runs` adds the training CPU-seconds (`train_cpu_s`) of a short cpu-profile run of MP1 and
-DP3 on door-open (3 epochs, about 190 steps), baseline against this code.
+same weights, seeds and batch (32 windows of the cpu profile's door-open demos, generated if
+missing: real clouds, as a step's cost depends on them), take turns: for each round and
+method the baseline times `--steps` steps, then this code (the order alternates between
+rounds), so drift in the host's speed hits both alike. Prints and writes (default
+results/train_step_cpu.md) the min and median seconds per step of each, and the median of the
+paired ratios new / old, with the load average before and after; `--bf16` adds this code at
+precision=bf16 (a different setting: other numbers). `--runs` adds the training CPU-seconds
+(`train_cpu_s`) of a short cpu-profile run of MP1 and DP3 on door-open (3 epochs, about 190
+steps), baseline against this code.
 
     python benchmarks/train_step.py            # make bench-train
 """
@@ -24,6 +26,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from mp1bench.data.demos import generate_demos
 
 ROOT = Path(__file__).resolve().parents[1]
 WORKER = ROOT / "benchmarks" / "_train_step_worker.py"
@@ -55,11 +59,11 @@ def export(revision: str, dest: Path) -> Path:
 
 
 class Worker:
-    """A worker process running one version's code."""
+    """A worker process running one version's code, on the demo store `store`."""
 
-    def __init__(self, tree: Path) -> None:
+    def __init__(self, tree: Path, store: str) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, str(WORKER)],
+            [sys.executable, str(WORKER), store],
             cwd=tree, env=env_for(tree), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             text=True,
         )  # fmt: skip
@@ -115,7 +119,8 @@ def report(times: dict[str, dict], runs: dict, args: argparse.Namespace, load: t
         "# One training step at the cpu profile's size: this code against the baseline",
         "",
         f"`python benchmarks/train_step.py` (`make bench-train`): baseline `{args.baseline}`, "
-        f"U-Net (64, 128, 256), batch 32, 128 points, one thread per process, {args.rounds} "
+        f"U-Net (64, 128, 256), batch 32 of door-open's demo windows, 128 points, one thread "
+        f"per process, {args.rounds} "
         f"interleaved rounds of {args.steps} steps (optimiser step, schedule, EMA). Load "
         f"average {load[0]:.2f} before, {load[1]:.2f} after ({os.cpu_count()} cores).",
         "",
@@ -160,7 +165,8 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         base = export(args.baseline, Path(tmp) / "baseline")
-        old, new = Worker(base), Worker(ROOT)
+        store = str(generate_demos("door-open", 10, 128, 0, args.data, progress=False))
+        old, new = Worker(base, store), Worker(ROOT, store)
         try:
             times = interleave(old, new, args)
         finally:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from mp1bench.nn.pointpool import pooled_mlp, pooled_structure
+
 
 class PointEncoder(nn.Module):
     """Per-point MLP 3-64-128-256 (LayerNorm + ReLU), max-pool, Linear 256-out + LayerNorm."""
@@ -29,6 +31,8 @@ class PointEncoder(nn.Module):
         weight gradients: points that tie have the same features and the same Jacobian)."""
         layers = list(self.mlp)
         last = layers.pop() if layers and isinstance(layers[-1], nn.ReLU) else nn.Identity()
+        if pooled_structure(layers):  # the backward over the pool's picked points only
+            return self.projection(last(pooled_mlp(layers, points)))
         h = points
         for layer in layers:
             h = layer(h)

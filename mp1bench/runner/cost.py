@@ -10,7 +10,7 @@ the method's mean over its other tasks, else the full episode length.
 
 Seconds per training step come from the runs of the current training step (`step_code`,
 train.steps.STEP_CODE) where a method has any at the profile; else from older runs scaled by
-the measured ratio of the two steps (STEP_RATIO).
+the measured ratio of the two steps (STEP_RATIO, step_ratio).
 """
 
 from __future__ import annotations
@@ -31,10 +31,23 @@ from mp1bench.records.layout import RECORDS, results_root
 from mp1bench.train import eval_epochs
 from mp1bench.train.steps import STEP_CODE
 
-STEP_RATIO = {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68}
-"""Seconds per step of the current training step (step code 2) over those of step code 1, per
-method: the median paired ratios of `make bench-train` (results/train_step_cpu.md, one
-thread, cpu profile's size). A method not listed (a plugin) is taken at 1."""
+STEP_RATIO = {
+    2: {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68},
+    3: {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68},
+}
+"""Seconds per step of each training step code over those of step code 1, per method: the
+median paired ratios of `make bench-train` (results/train_step_cpu.md, one thread, the cpu
+profile's size, real demo windows). A method not listed (a plugin) is taken at 1."""
+
+
+def step_ratio(method: str, code: int) -> float:
+    """Return the factor that turns seconds per step of a run of step `code` into the current
+    step's (train.steps.STEP_CODE)."""
+
+    def vs_first(c: int) -> float:
+        return 1.0 if c <= 1 else STEP_RATIO.get(c, {}).get(method, 1.0)
+
+    return vs_first(STEP_CODE) / vs_first(code)
 
 
 @dataclass
@@ -91,8 +104,7 @@ def _calibrate_run(
     env_steps = sum(sum(e["steps"]) for e in evals)
     s = sums[key]
     train_s = float(summ["wall_s"]) - eval_s
-    ratio = 1.0 if summ.get("step_code", 1) >= STEP_CODE else STEP_RATIO.get(key[0], 1.0)
-    s[0] += train_s * ratio
+    s[0] += train_s * step_ratio(key[0], int(summ.get("step_code", 1)))
     s[1] += float(summ["steps"])
     if summ.get("step_code", 1) >= STEP_CODE:
         current[key][0] += train_s

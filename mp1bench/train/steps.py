@@ -20,11 +20,12 @@ from mp1bench.nn.precision import autocast, precision_flags
 from mp1bench.profiles import load_profile
 from mp1bench.rng import rng_states
 
-STEP_CODE = 2
+STEP_CODE = 3
 """The training step's implementation, recorded in summary.json as `step_code`: 1 before the
-fast paths (the live-taps convolution, MP1's JVP by hand), 2 with them. The numbers are the
-same to rounding (tests/integration/test_same_math.py); only the cost per step differs, which
-the sweep cost model (runner/cost.py) takes into account."""
+fast paths; 2 with the live-taps convolution and MP1's JVP by hand; 3 also with the point
+encoder's backward over the points its max-pool picked. The numbers are the same to rounding
+(tests/integration/test_same_math.py); only the cost per step differs, which the sweep cost
+model (runner/cost.py) takes into account."""
 
 
 class NonFiniteLoss(RuntimeError):

@@ -167,7 +167,20 @@ def test_the_fast_meanflow_loss_equals_the_reference_in_value_and_gradients(over
         torch.testing.assert_close(b, a, rtol=1e-9, atol=1e-12)
 
 
+def _graph(fn, seen=None):
+    """Yield the autograd nodes reachable from `fn`."""
+    seen = set() if seen is None else seen
+    if fn is None or fn in seen:
+        return
+    seen.add(fn)
+    yield fn
+    for nxt, _ in fn.next_functions:
+        yield from _graph(nxt, seen)
+
+
 def test_the_encoder_pools_before_its_last_relu_with_the_same_values_and_gradients():
+    """The pool's backward runs over the points it picked only (mp1bench.nn.pointpool): the
+    same values bit for bit, the same gradients, duplicate points (ties) included."""
     torch.manual_seed(0)
     enc = PointEncoder(8).double()
     points = torch.randn(3, 2, 20, 3, dtype=torch.double)
@@ -177,6 +190,10 @@ def test_the_encoder_pools_before_its_last_relu_with_the_same_values_and_gradien
         return enc.projection(enc.mlp(p).amax(dim=-2))
 
     g = torch.randn(3, 2, 8, dtype=torch.double)
+    nodes = {type(fn).__name__ for fn in _graph(enc(points).grad_fn)}
+    assert any("PooledMLP" in n for n in nodes), nodes  # the pool's own backward is taken
+    with torch.no_grad():  # inference: the layers themselves, the same values
+        torch.testing.assert_close(enc(points), plain(points), rtol=0, atol=0)
     outs = []
     for f in (plain, enc):
         enc.zero_grad()

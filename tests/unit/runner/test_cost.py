@@ -6,7 +6,7 @@ import pytest
 
 from mp1bench.profiles import resolve
 from mp1bench.runner import Job
-from mp1bench.runner.cost import STEP_RATIO, calibrate, estimate, time_left
+from mp1bench.runner.cost import calibrate, estimate, step_ratio, time_left
 from mp1bench.train.steps import STEP_CODE
 
 
@@ -65,7 +65,8 @@ def test_time_left_counts_the_epochs_and_evaluations_still_to_come(tmp_path):
 def test_older_runs_calibrate_at_the_measured_step_ratio_until_current_runs_exist(tmp_path):
     evals = [{"eval_s": 20.0, "steps": [100, 100]}]
     write_run(tmp_path, "old", "mp1", "door-open", 100.0, 1000, evals, step_code=None)
-    assert calibrate(tmp_path).step_s[("mp1", "cpu")] == pytest.approx(0.08 * STEP_RATIO["mp1"])
+    assert calibrate(tmp_path).step_s[("mp1", "cpu")] == pytest.approx(0.08 * step_ratio("mp1", 1))
+    assert step_ratio("mp1", STEP_CODE) == 1.0 and step_ratio("a-plugin", 1) == 1.0
     write_run(tmp_path, "new", "mp1", "door-open", 50.0, 1000, evals)
     cal = calibrate(tmp_path)
     assert cal.runs == 2 and cal.step_s[("mp1", "cpu")] == pytest.approx(0.03)  # the new alone

@@ -93,7 +93,8 @@ VARIANT_KEYS = ("name", "overrides", "runtime")
 
 def check_experiment(exp: dict[str, Any]) -> None:
     """Raise UserError for an experiment file with an unknown key, a missing or mistyped grid
-    entry (methods, tasks and seeds are lists; seeds are integers >= 0) or variant."""
+    entry (methods, tasks and seeds are non-empty lists; seeds are integers >= 0) or
+    variant."""
     name = exp["name"]
     check_type("experiment name", name, str, "a string")
     check_name("experiment", name)  # it names the report's folder
@@ -112,6 +113,8 @@ def check_experiment(exp: dict[str, Any]) -> None:
                 raise UserError(f"{where} has no {key} list")
             values = group[key]
             check_type(f"{where}: {key}", values, list, f"a list of {kind.__name__}")
+            if not values:  # `methods = []`: a group of no runs is a mistake, not 0 runs
+                raise UserError(f"{where}: {key} = [] lists no {key}; name at least one")
             for v in values:
                 check_type(f"{where}: {key} entry", v, kind, f"a {kind.__name__}")
             if key == "seeds" and any(not 0 <= v < 2**32 for v in values):

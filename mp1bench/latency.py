@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from mp1bench import profiles, registry
+from mp1bench.errors import UserError
 from mp1bench.evaluate import time_calls
 from mp1bench.interface import Batch, Shapes
 from mp1bench.nn.normalizer import MinMaxNormalizer
@@ -206,6 +207,8 @@ def measure_latency(
     """
     methods = list(methods)
     device = torch.device(device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise UserError(f"device {device} asked for, but torch sees no CUDA device")
     shapes = Shapes(num_points=num_points, agent_pos_dim=agent_pos_dim, action_dim=action_dim)
     policies = {m: build_policy(m, shapes, size, device, policy_overrides, seed) for m in methods}
     obs = random_batch(shapes, batch, device, seed=seed)

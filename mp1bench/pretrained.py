@@ -5,7 +5,9 @@ re-evaluates it on its task (what `mp1bench eval` runs).
 A final.pt holds the EMA weights (the normaliser is a buffer among them), the run spec (method,
 task, seed, policy and train settings, code versions, the task's settings) and, from schema 1
 on, the shapes and the whole policy config; weights written before that are rebuilt from the
-spec (the shapes from its train settings and task settings)."""
+spec (the shapes from its train settings and task settings). From schema 2 on it also holds
+its `run_id` and `method_version`; weights found through a run id or a run's folder are
+refused when they belong to another run (older weights: their spec's hash is compared)."""
 
 from __future__ import annotations
 
@@ -19,10 +21,11 @@ from mp1bench import registry
 from mp1bench.config import RunSpec
 from mp1bench.errors import UserError
 from mp1bench.interface import Shapes
-from mp1bench.records.layout import RunDir
+from mp1bench.records.layout import RUN_ID, RunDir, check_weights_owner
 
-WEIGHTS_SCHEMA = 1
-"""Version of final.pt's layout: 1 adds `schema`, `shapes`, `policy_config` to `ema`, `spec`."""
+WEIGHTS_SCHEMA = 2
+"""Version of final.pt's layout: 1 adds `schema`, `shapes`, `policy_config` to `ema`, `spec`;
+2 adds `run_id` and `method_version`."""
 
 
 def weights_record(spec: RunSpec, policy: torch.nn.Module, pcfg: Any) -> dict[str, Any]:
@@ -31,6 +34,8 @@ def weights_record(spec: RunSpec, policy: torch.nn.Module, pcfg: Any) -> dict[st
 
     return {
         "schema": WEIGHTS_SCHEMA,
+        "run_id": spec.run_id,
+        "method_version": getattr(type(policy), "version", 1),
         "ema": {k: v.detach().cpu() for k, v in policy.state_dict().items()},  # CPU-loadable
         "spec": to_dict(spec),
         "shapes": dataclasses.asdict(policy.shapes),
@@ -52,6 +57,16 @@ def weights_path(where: str | Path, results: str | Path | None = None) -> Path:
             "of a finished run on this machine"
         )
     return path
+
+
+def expected_run(where: str | Path, path: Path) -> str | None:
+    """Return the run id the weights at `path` must belong to: `where` itself when it is a run
+    id, the name of the run folder holding final.pt, else None (a file anywhere else)."""
+    if str(where) and RUN_ID.fullmatch(str(where)) and not Path(where).exists():
+        return str(where)
+    if path.name == "final.pt" and RUN_ID.fullmatch(path.parent.name):
+        return path.parent.name
+    return None
 
 
 def _load(path: Path) -> dict[str, Any]:
@@ -93,9 +108,12 @@ def load_run(
 
     path = weights_path(where, results)
     data = _load(path)
+    expected = expected_run(where, path)
+    if expected is not None:
+        check_weights_owner(data, expected, path)
     spec = RunSpec(**data["spec"])
     cls = registry.get_policy_class(spec.method)
-    made = dict(spec.versions).get("method")
+    made = dict(spec.versions).get("method", data.get("method_version"))
     if made is not None and made != getattr(cls, "version", 1):
         raise UserError(
             f"{path} holds {spec.method} version {made}; the installed {spec.method} is "

@@ -14,6 +14,7 @@ from mp1bench.errors import UserError
 
 log = logging.getLogger(__name__)
 
+_WARNED: set[tuple[str, str, str]] = set()  # (group, name, target) of plugins warned about
 POLICY_GROUP = "mp1bench.policies"
 TASK_GROUP = "mp1bench.tasks"
 
@@ -69,6 +70,15 @@ def refresh() -> None:
         metadata_cache()
 
 
+def _warn_once(registry: Registry, name: str, message: str) -> None:
+    """Log `message` about plugin `name` of `registry` once per process (a report asks for
+    the suites many times; a broken plugin is said once)."""
+    key = (registry.group, name, registry.targets().get(name, ""))
+    if key not in _WARNED:
+        _WARNED.add(key)
+        log.warning("%s", message)
+
+
 @functools.cache
 def _entry_points(group: str) -> tuple[metadata.EntryPoint, ...]:
     return tuple(metadata.entry_points(group=group))
@@ -104,7 +114,7 @@ def loadable_policies(must: set[str] | frozenset[str] = frozenset()) -> dict[str
         except UserError as exc:
             if name in must:
                 raise
-            log.warning("%s; it is unavailable", exc)
+            _warn_once(POLICIES, name, f"{exc}; it is unavailable")
     return out
 
 
@@ -122,7 +132,7 @@ def all_suites() -> dict[str, Any]:
         try:
             out[name] = TASK_SUITES.load(name)
         except UserError as exc:
-            log.warning("%s; its tasks are unavailable", exc)
+            _warn_once(TASK_SUITES, name, f"{exc}; its tasks are unavailable")
     return out
 
 

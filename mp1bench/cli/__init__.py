@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import select
 import sys
 from collections.abc import Sequence
 
@@ -67,9 +68,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("mp1bench: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # a read-only folder, a full disk: one line naming the path
-        if isinstance(exc, BrokenPipeError):
+        if isinstance(exc, BrokenPipeError) and stdout_closed():  # `mp1bench list | head -1`
             sys.stderr.close()
             return 0
         where = f": {exc.filename}" if exc.filename else ""
+        if isinstance(exc, BrokenPipeError | ConnectionResetError):
+            where += " (a pipe to another process, not stdout)"
         print(f"mp1bench: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
+
+
+def stdout_closed() -> bool:
+    """Return True when stdout is a pipe or socket whose reader has gone (a BrokenPipeError
+    from any other pipe, such as an evaluation worker's, is an error, not a closed stdout)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no file behind it (a test's capture)
+        return False
+    poller = select.poll()
+    poller.register(fd, 0)  # POLLERR and POLLHUP are reported whatever the mask
+    return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))

@@ -46,6 +46,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from mp1bench.runner.status import pending, split_in_run
     from mp1bench.train.steps import training_device
 
+    _check_gpus(args)
     exp = _expansion(args)
     built_in = exp.jobs if args.experiment in experiment_names() else None
     todo, in_run = split_in_run(pending(exp.jobs, args.results), args.results, built_in)
@@ -106,6 +107,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"failed {o['run_id']}: {o['error']}", file=sys.stderr)
     _print_status(exp, args.results)
     return 1 if failed else 0
+
+
+def _check_gpus(args: argparse.Namespace) -> None:
+    """Raise UserError for --gpus below 0, or given to a sweep that does not go to Slurm (a
+    local sweep trains on the GPUs it sees and would ignore it)."""
+    if args.gpus is None:
+        return
+    if args.gpus < 0:
+        raise UserError(f"--gpus {args.gpus} must be at least 0")
+    if args.executor not in ("slurm", "submitit-local"):
+        raise UserError(
+            f"--gpus {args.gpus} is for Slurm jobs (--executor slurm or submitit-local); a "
+            f"{args.executor} sweep trains on the GPUs it sees (CUDA_VISIBLE_DEVICES, --device)"
+        )
 
 
 def _slurm_options(args: argparse.Namespace, todo: list) -> Any:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from mp1bench.data.store import check_store, read_store, write_store
+from mp1bench.data.store import check_store, read_store, remove_stale_temporaries, write_store
 from mp1bench.errors import UserError
 from mp1bench.registry import find_task
 
@@ -173,6 +173,7 @@ def generate_demos(
     suite, info = find_task(task)
     task = info.name  # canonical: an alias stores under its task's name
     path = demo_path(suite.name, task, n, points, seed, root)
+    remove_stale_temporaries(path.parent)  # writes killed mid-way leave their .tmp/ folders
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         lock = _exclusive(path.with_name(path.name + ".lock"))

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +22,9 @@ from mp1bench.errors import UserError
 # our key -> the array under data/ in DP3's layout
 DISK_NAMES = {"point_cloud": "point_cloud", "agent_pos": "state", "action": "action"}
 STORE_FORMAT = 1  # bump when the layout or the attributes change meaning
+STALE_TMP_S = (60.0, 3600.0)
+"""A store's temporary is a killed write's once unwritten this long (seconds) while no writer
+holds the store's lock (a write into one takes seconds), or this long whatever the lock."""
 
 
 @dataclass
@@ -135,6 +141,43 @@ def write_store(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return path
+
+
+def remove_stale_temporaries(folder: Path) -> int:
+    """Remove from `folder` the temporaries of store writes killed mid-way (write_store's
+    `.<store>.<random>.tmp/`; see STALE_TMP_S); return how many. Nothing is raised: a
+    read-only folder keeps them."""
+    removed = 0
+    for tmp in folder.glob(".*.zarr.*.tmp") if folder.is_dir() else ():
+        try:
+            newest = max(p.stat().st_mtime for p in [tmp, *tmp.rglob("*")])
+        except OSError:  # renamed into place or removed meanwhile
+            continue
+        store = tmp.name[1:].removesuffix(".tmp").rsplit(".", 1)[0]
+        age, (unlocked_s, any_s) = time.time() - newest, STALE_TMP_S
+        if tmp.is_dir() and (age > any_s or (age > unlocked_s and not _held(folder, store))):
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed += not tmp.exists()
+    return removed
+
+
+def _held(folder: Path, store: str) -> bool:
+    """Return True while a process holds the lock of store `store` in `folder` (the demos'
+    writers hold <store>.lock for the whole generation and write)."""
+    try:
+        fd = os.open(folder / f"{store}.lock", os.O_RDONLY)
+    except OSError:  # no lock file: no writer ever locked it
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # refused while a writer holds it
+    except OSError:
+        return True
+    else:
+        with contextlib.suppress(OSError):
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    finally:
+        os.close(fd)
 
 
 def _refuse_object_dtype(path: Path, name: str) -> None:

@@ -1,12 +1,18 @@
 """Evaluation envs stepped in parallel worker processes (`train.eval_workers`): each worker
 holds some of the lockstep envs and runs a whole action chunk per request, so K episodes step
 on up to K cores while the policy waits once per chunk. The per-episode results are those of
-the in-process envs: the same envs, seeds and actions, stepped by the same `step_chunk`."""
+the in-process envs: the same envs, seeds and actions, stepped by the same `step_chunk`.
+
+A worker ignores Ctrl-C (the evaluating process, which records it, finishes the evaluation and
+closes the workers); a worker that is gone (killed, crashed, stopped by SIGTERM) raises
+WorkerLost in the evaluating process, never an OSError (which the CLI would read as a closed
+stdout)."""
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+import signal
 import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -14,11 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from mp1bench.errors import UserError
-
 StepOutcome = tuple[
     Any, float, bool, bool, bool
 ]  # obs (None: not rendered), reward, term, trunc, success
+
+
+PIPE_BROKEN = (EOFError, BrokenPipeError, ConnectionResetError)
+"""What a worker's end of the pipe raises once the worker is gone."""
+
+
+class WorkerLost(RuntimeError):
+    """An evaluation worker is gone (killed, crashed or stopped by a signal): its pipe broke."""
 
 
 def step_chunk(
@@ -67,6 +79,7 @@ def _serve(conn: Any, recipes: list[EnvRecipe]) -> None:
     """A worker's loop: build its envs, then answer requests until told to close."""
     envs: list[Any] = []
     try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the evaluating process decides
         envs = [build_env(r) for r in recipes]
         conn.send(
             (
@@ -117,17 +130,34 @@ class _Worker:
         child.close()
 
     def request(self, op: str, idx: int, args: Any = None) -> None:
-        self.conn.send((op, idx, args))
+        try:
+            self.conn.send((op, idx, args))
+        except PIPE_BROKEN as exc:
+            raise self.lost() from exc
 
     def answer(self) -> Any:
         try:
             status, value = self.conn.recv()
-        except EOFError as exc:
-            code = self.proc.exitcode
-            raise UserError(f"an evaluation worker died (exit code {code})") from exc
+        except PIPE_BROKEN as exc:
+            raise self.lost() from exc
         if status == "error":
             raise RuntimeError(f"evaluation worker failed: {value}")
         return value
+
+    def lost(self) -> WorkerLost:
+        """Return the error that says this worker is gone and how it ended."""
+        self.proc.join(timeout=1)
+        code = self.proc.exitcode
+        if code is None:
+            how = "its pipe broke"
+        elif code < 0:
+            try:
+                how = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"killed by signal {-code}"
+        else:
+            how = f"exit code {code}"
+        return WorkerLost(f"evaluation worker pid {self.proc.pid} is gone ({how})")
 
     def close(self) -> None:
         with contextlib.suppress(BrokenPipeError, OSError):

@@ -88,11 +88,14 @@ def pooled_mlp(layers: list[nn.Module], points: torch.Tensor) -> torch.Tensor:
     """Return max over dim -2 of the MLP `layers` (pooled_structure) applied to points
     (..., N, 3), as the layers and a max-pool give it; under autograd the backward runs over
     the picked points only. Falls back to the layers themselves where it would not apply
-    (no autograd, autocast, points that need their own gradient)."""
+    (no autograd, autocast, points that need their own gradient, a device other than CPU or
+    CUDA)."""
+    kind = points.device.type
     fast = (
-        torch.is_grad_enabled()
+        kind in ("cpu", "cuda")  # others (meta: shape checks) take the layers themselves
+        and torch.is_grad_enabled()
         and not points.requires_grad
-        and not torch.is_autocast_enabled(points.device.type)
+        and not torch.is_autocast_enabled(kind)
         and any(p.requires_grad for m in layers for p in m.parameters())
     )
     if not fast:

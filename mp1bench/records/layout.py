@@ -6,6 +6,7 @@ folder meant to be committed; its weights (ckpt.pt, final.pt), lock and logger f
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,40 @@ def no_records_note(root: str | Path | None = None) -> str | None:
     return (
         f"no run records under {base.resolve()}/{RECORDS}: nothing has run here yet, or the "
         "results are elsewhere (--results or MP1BENCH_RESULTS)"
+    )
+
+
+RUN_ID = re.compile(r"[0-9a-f]{12}")
+"""What a run id looks like: the first 12 hex digits of its spec's sha256."""
+
+
+def weights_owner(data: dict[str, Any]) -> str | None:
+    """Return the run id that final weights `data` belong to: their `run_id` (written from
+    weights schema 2 on), else their spec's hash; None when they hold neither."""
+    owner = data.get("run_id")
+    if isinstance(owner, str):
+        return owner
+    if not isinstance(data.get("spec"), dict):
+        return None
+    from mp1bench.config import RunSpec
+
+    try:
+        return RunSpec(**data["spec"]).run_id
+    except (TypeError, ValueError):  # a spec of unknown fields: nothing to compare
+        return None
+
+
+def check_weights_owner(data: dict[str, Any], run_id: str, path: Path) -> None:
+    """Raise UserError (one line) when the final weights `data` read from `path` belong to a
+    run other than `run_id` (weights copied from another seed, method or task)."""
+    owner = weights_owner(data)
+    if owner is None or owner == run_id:
+        return
+    spec: dict[str, Any] = data["spec"] if isinstance(data.get("spec"), dict) else {}
+    what = ", ".join(f"{k} {spec[k]}" for k in ("method", "task", "seed") if k in spec)
+    raise UserError(
+        f"{path} holds run {owner}'s weights{f' ({what})' if what else ''}, not run "
+        f"{run_id}'s; move them away"
     )
 
 
@@ -105,12 +140,17 @@ class RunDir:
         return self.extra_evals / f"{variant}.error.json"
 
     def load_weights(self) -> dict[str, Any]:
-        """Return final.pt (weights_only=True); raises UserError (one line) if unreadable."""
+        """Return final.pt (weights_only=True); raises UserError (one line) if unreadable or
+        if it holds another run's weights."""
         try:
-            return torch.load(self.final, map_location="cpu", weights_only=True)
+            data = torch.load(self.final, map_location="cpu", weights_only=True)
         except Exception as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise UserError(f"weights {self.final} are unreadable ({first}); delete them") from exc
+        if not isinstance(data, dict) or "ema" not in data:
+            raise UserError(f"{self.final} is not a run's final weights (no `ema`); delete it")
+        check_weights_owner(data, self.path.name, self.final)
+        return data
 
     def load_checkpoint(self) -> dict[str, Any] | None:
         """Return the last checkpoint (loaded with weights_only=True), or None if absent."""

@@ -1,8 +1,10 @@
 """A per-run lock so two processes never write one run folder at once; an flock is released
-by the kernel when its holder dies, so a crashed run never leaves it stale."""
+by the kernel when its holder dies, so a crashed run never leaves it stale. `waiting_lock` is
+the blocking kind, for a short critical section (a report swapped into place)."""
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 from collections.abc import Iterator
@@ -54,4 +56,31 @@ def is_locked(folder: Path) -> bool:
         fcntl.flock(fd, fcntl.LOCK_UN)
         return False
     finally:
+        os.close(fd)
+
+
+@contextmanager
+def waiting_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive flock on the file `path` for the block, waiting while another process
+    holds it; the file is removed on release (a waiter that locked the removed file tries
+    again), so nothing is left beside what it guards."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            mine, now = os.fstat(fd), os.stat(path)
+            if (mine.st_dev, mine.st_ino) == (now.st_dev, now.st_ino):
+                break
+        except FileNotFoundError:  # removed by the holder we waited for: lock the new one
+            pass
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(fd)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
         os.close(fd)

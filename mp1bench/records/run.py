@@ -5,7 +5,10 @@ names its run; a folder whose spec is another run's, or a line of another run, i
 from __future__ import annotations
 
 import json
+import logging
+import os
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +26,7 @@ from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import is_locked
 from mp1bench.records.schema import Evaluation, Summary
 
+log = logging.getLogger(__name__)
 VARIANT_NAME_CHARS = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_=.+-")
 
 
@@ -174,10 +178,30 @@ class RunRecords:
         if not self.dir.summary.exists():
             return None
         self.check_owner()
+        return self._read_summary()
+
+    def _read_summary(self) -> Summary:
         summary = Summary.read(read_json(self.dir.summary), str(self.dir.summary))
         if summary.run_id != self.run_id:
             raise UserError(f"{self.dir.summary} is run {summary.run_id}'s, not {self.run_id}'s")
         return summary
+
+    def summary_or_set_aside(self) -> Summary | None:
+        """Return the finished run's summary, or None if the run has not finished; a corrupt
+        summary.json (not JSON, not a summary, another run's) is renamed to
+        summary.json.corrupt-<UTC time>, with a warning, and None returned: the run is no
+        longer finished and trains again. Call it only as the run's one writer."""
+        if not self.dir.summary.exists():
+            return None
+        self.check_owner()  # a copied folder is refused, not repaired
+        try:
+            return self._read_summary()
+        except UserError as exc:
+            stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+            aside = self.dir.summary.with_name(f"{self.dir.summary.name}.corrupt-{stamp}")
+            os.replace(self.dir.summary, aside)
+            log.warning("%s; set aside as %s: run %s trains again", exc, aside.name, self.run_id)
+            return None
 
     def write_summary(self, summary: Summary) -> None:
         write_json(self.dir.summary, summary.record())

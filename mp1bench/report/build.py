@@ -6,9 +6,13 @@ shows them."""
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import logging
 import os
 import shutil
+import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -16,11 +20,13 @@ from typing import Any
 import pandas as pd
 
 from mp1bench.errors import UserError
+from mp1bench.files import _umask
 from mp1bench.grid import load_experiment
 from mp1bench.profiles import load_profile
 from mp1bench.records import protocols
 from mp1bench.records.layout import no_records_note
 from mp1bench.records.layout import results_root as _root
+from mp1bench.records.lock import waiting_lock
 from mp1bench.report import aggregate as agg
 from mp1bench.report import beside_paper as bp
 from mp1bench.report import plots
@@ -93,9 +99,14 @@ def build_report(
     if note := no_records_note(root):
         raise UserError(note)
     out_dir = Path(out) if out is not None else root / "reports" / exp["name"]
-    aside = out_dir.parent / f".{out_dir.name}.building"
-    shutil.rmtree(aside, ignore_errors=True)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale_scratch(out_dir)
+    # a scratch folder of this build's own: builds at once into one folder never share one
+    aside = Path(
+        tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.", suffix=".building")
+    )
     try:
+        aside.chmod(0o777 & ~_umask())  # mkdtemp's 0700 would outlive the swap
         _builder(exp.get("report", "standard"))(
             ReportJob(exp, experiment, root, aside, profile, seeds)
         )
@@ -105,6 +116,22 @@ def build_report(
     report = out_dir / "REPORT.md"
     log.info("wrote %s", report)
     return report
+
+
+STALE_SCRATCH_S = 3600.0
+"""A scratch folder of a build that wrote nothing for this long is a killed build's."""
+
+
+def _remove_stale_scratch(out_dir: Path) -> None:
+    """Remove the scratch folders of `out_dir`'s killed builds (none written for an hour)."""
+    for folder in out_dir.parent.glob(f".{out_dir.name}.*"):
+        if folder.is_dir() and folder.name.endswith((".building", ".old")):
+            try:
+                newest = max(p.stat().st_mtime for p in [folder, *folder.rglob("*")])
+            except OSError:  # removed meanwhile
+                continue
+            if time.time() - newest > STALE_SCRATCH_S:
+                shutil.rmtree(folder, ignore_errors=True)
 
 
 def _builder(kind: str) -> Callable[[ReportJob], Any]:
@@ -145,15 +172,34 @@ def keep_same_pictures(new: Path, current: Path) -> int:
 
 
 def _move_into_place(aside: Path, out_dir: Path) -> None:
-    """Replace `out_dir` by the report built in `aside` (two renames: a report killed while it
-    is built leaves the previous one whole, never a mix of two builds)."""
-    old = out_dir.parent / f".{out_dir.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    keep_same_pictures(aside, out_dir)
-    if out_dir.exists():
-        out_dir.rename(old)
-    aside.rename(out_dir)
-    shutil.rmtree(old, ignore_errors=True)
+    """Replace `out_dir` by the report built in `aside`, one writer at a time (a lock beside
+    `out_dir`: a second writer waits): one atomic exchange of the two folders where the kernel
+    has it, else two renames; a report killed while it is built leaves the previous one
+    whole, never a mix of two builds. `aside` holds the previous report afterwards."""
+    with waiting_lock(out_dir.parent / f".{out_dir.name}.lock"):
+        keep_same_pictures(aside, out_dir)
+        if out_dir.exists() and _exchange(aside, out_dir):
+            return
+        old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.", suffix=".old"))
+        try:
+            if out_dir.exists():
+                os.replace(out_dir, old)  # onto an empty folder: allowed
+            aside.rename(out_dir)
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap folders `a` and `b` in one step (Linux renameat2 RENAME_EXCHANGE); return False
+    where the C library or the file system has no such call."""
+    name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(name, use_errno=True) if name else None
+    renameat2 = getattr(libc, "renameat2", None)
+    if renameat2 is None:
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    done = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    return done == 0
 
 
 def _build_standard(job: ReportJob) -> None:

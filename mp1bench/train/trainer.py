@@ -26,6 +26,7 @@ from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
 from mp1bench.errors import UserError
 from mp1bench.evaluate.evaluator import RunEvaluator, close_envs, evaluate_variants
+from mp1bench.evaluate.workers import WorkerLost
 from mp1bench.files import append_jsonl, read_json, write_json
 from mp1bench.host import stop_signals, where
 from mp1bench.interface import Shapes
@@ -47,6 +48,9 @@ from mp1bench.train.steps import (
 from mp1bench.train.summary import run_summary
 
 log = logging.getLogger(__name__)
+SIGNAL_GRACE_S = 1.0
+"""How long a run whose evaluation worker is gone waits for the signal that may have stopped
+both (one sent to every process of a job) before it calls the worker crashed."""
 
 
 class Preempted(RuntimeError):
@@ -83,8 +87,8 @@ class Trainer:
 
     def __call__(self) -> dict[str, Any]:
         """Run (or resume, or return the finished summary of) the spec; returns summary.json."""
-        if self.run.done:
-            return read_json(self.run.summary)
+        if self.run.done and self.records.summary_or_set_aside() is not None:
+            return read_json(self.run.summary)  # a corrupt one is set aside: trained again
         fresh = not self.run.path.exists()
         self.records.write_spec(self.spec)
         clean_temporaries(self.run.path, self.run.weights, self.run.extra_evals)
@@ -203,18 +207,34 @@ class Trainer:
             disable=not self.progress,
         )
         saved = time.perf_counter()  # when the last checkpoint was written (for ckpt_every_min)
+        lost: WorkerLost | None = None
+        kept = loop.start - 1 if loop.start > 0 else None  # the epoch of the last checkpoint
         try:
             with stop_signals() as stop:
                 for epoch in bar:
                     loss = self._epoch(loop, epoch, bar)
-                    evaluated = self._evaluate_if_due(loop, epoch, loss, bar)
+                    try:
+                        evaluated = self._evaluate_if_due(loop, epoch, loss, bar)
+                    except WorkerLost as exc:
+                        if not stop:  # a signal to every process may reach the worker first
+                            time.sleep(SIGNAL_GRACE_S)
+                        if not stop:
+                            raise  # a crashed or killed worker: the run fails
+                        lost = exc  # the signal stopped the workers too: no checkpoint here
+                        break
                     last = epoch == cfg.epochs
                     late = 0 < cfg.ckpt_every_min * 60 <= time.perf_counter() - saved
                     if evaluated or last or stop or late or epoch % max(1, cfg.ckpt_every) == 0:
                         self.run.save_checkpoint({**loop.checkpoint(epoch), "run_id": spec.run_id})
-                        saved = time.perf_counter()
+                        saved, kept = time.perf_counter(), epoch
                     if stop and not last:
                         break  # leave stop_signals first: it hands the signal on
+            if lost is not None:
+                since = f"epoch {kept}" if kept is not None else "the start (none was written)"
+                raise Preempted(
+                    f"signal {stop['signal']} at epoch {epoch} stopped its evaluation workers "
+                    f"({lost}); the run resumes from its last checkpoint, {since}"
+                )
             if stop and epoch != cfg.epochs:
                 raise Preempted(f"signal {stop['signal']} at epoch {epoch}; checkpointed")
         finally:

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from mp1bench.cli import main
 from mp1bench.data.demos import demo_path
@@ -33,6 +34,8 @@ FILES = {
     "rt_train.toml": GRID + 'variants = [{ name = "a", runtime = { lr = 2 } }]\n',
     "variant_key.toml": GRID + 'variants = [{ name = "a", overides = { lr = 2 } }]\n',
     "bad_override.toml": GRID + 'variants = [{ name = "a", overrides = { lr = -2 } }]\n',
+    "no_methods.toml": GRID.replace('methods = ["mp1"]', "methods = []"),
+    "no_seeds.toml": GRID.replace("seeds = [0]", "seeds = []"),
 }
 
 TRAIN = ["train", "mp1", "reach", "--profile", "smoke"]
@@ -95,6 +98,16 @@ CASES = {
     "unknown command": ["trian", "mp1", "reach"],
     "unknown option": [*TRAIN, "--sed", "1"],
     "results under a file": [*TRAIN, "--results", "{a_file}/results"],
+    "methods = []": ["sweep", "{no_methods.toml}", "--dry-run"],
+    "seeds = []": ["sweep", "{no_seeds.toml}", "--dry-run"],
+    "--gpus on a local sweep": [*SWEEP, "--gpus", "2"],
+    "--gpus -1": [*SWEEP, "--gpus", "-1", "--executor", "slurm"],
+    "--gpus on a debug sweep": ["sweep", "smoke", "--executor", "debug", "--gpus", "1"],
+    **(
+        {}
+        if torch.cuda.is_available()
+        else {"latency --device cuda, no CUDA": ["latency", "--methods", "mp1", "--device", "cuda"]}
+    ),
 }
 
 
@@ -211,3 +224,28 @@ def test_a_full_disk_at_a_checkpoint_is_one_line_and_keeps_the_old_one(
     spec, *_ = resolve("mp1", "button-press-topdown", 0, "smoke")
     ckpt = RunDir.of(spec.run_id, tmp_path).load_checkpoint()
     assert ckpt is not None and ckpt["epoch"] == 0  # the first checkpoint survived
+
+
+def test_a_corrupt_summary_is_set_aside_and_the_run_trained_again(
+    tmp_path, data_root, capsys, caplog
+):
+    """A summary.json that is not JSON (train) or not a summary (sweep) is renamed to
+    summary.json.corrupt-<time> and the run trains again: exit 0, no traceback."""
+    spec, *_ = resolve("mp1", "reach", 0, "smoke")
+    run = RunDir.of(spec.run_id, tmp_path / "results")
+    run.path.mkdir(parents=True)
+    run.summary.write_text("{not json")
+    roots = ["--results", str(tmp_path / "results"), "--data", str(data_root)]
+    assert main([*TRAIN, *roots]) == 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "set aside as summary.json.corrupt-" in caplog.text
+    assert json.loads(run.summary.read_text())["run_id"] == spec.run_id
+    run.summary.write_text("{}")
+    experiment = tmp_path / "one.toml"
+    experiment.write_text('profile = "smoke"\n' + GRID)
+    assert main(["sweep", str(experiment), *roots]) == 0
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and "has no run_id" in caplog.text, err
+    assert f"{spec.run_id} done" in out and "1 done" in out, out
+    assert len(list(run.path.glob("summary.json.corrupt-*"))) == 2
+    assert [e["epoch"] for e in run.read_evals()] == [0, 1, 2]

@@ -182,3 +182,18 @@ def test_estimate_sweep_cost():
     )
     text = format_sweep_cost(cost)
     assert "test cpu" in text and "other" in text
+
+
+def test_cuda_without_cuda_is_one_line(monkeypatch, tmp_path, capsys):
+    from mp1bench.cli import main
+    from mp1bench.errors import UserError
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(UserError, match="device cuda asked for, but torch sees no CUDA device"):
+        measure_latency(["mp1"], size="smoke", device="cuda")
+    assert (
+        main(["latency", "--methods", "mp1", "--device", "cuda", "--results", str(tmp_path)]) == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("mp1bench: error: device cuda"), err
+    assert not (tmp_path / "latency").exists()

@@ -3,6 +3,8 @@ predicts actions and re-evaluates to exactly the run's own final evaluation."""
 
 from __future__ import annotations
 
+import dataclasses
+import re
 import shutil
 
 import pytest
@@ -63,7 +65,8 @@ def test_eval_refuses_a_training_setting_and_missing_weights(finished, tmp_path)
 def test_weights_written_before_schema_1_load_from_their_spec(finished, tmp_path):
     spec, root = finished
     data = torch.load(RunDir.of(spec.run_id, root).final, weights_only=True)
-    assert data["schema"] == 1 and data["shapes"]["action_dim"] == 2
+    assert data["schema"] == 2 and data["shapes"]["action_dim"] == 2
+    assert data["run_id"] == spec.run_id and data["method_version"] == 1
     old = tmp_path / "old.pt"
     torch.save({"ema": data["ema"], "spec": data["spec"]}, old)  # what a schema-0 run wrote
     obs = {"point_cloud": torch.randn(2, 2, 16, 3), "agent_pos": torch.randn(2, 2, 2)}
@@ -71,3 +74,40 @@ def test_weights_written_before_schema_1_load_from_their_spec(finished, tmp_path
         mp1bench.load_policy(old).predict_action(obs),
         mp1bench.load_policy(RunDir.of(spec.run_id, root).final).predict_action(obs),
     )
+
+
+def test_another_runs_weights_are_refused_by_every_reader(finished, tmp_path, capsys):
+    """Seed 1's final.pt copied into seed 0's weights folder: eval, load_policy (by run id or
+    folder), evaluate_final and reevaluate refuse it in one line; written before schema 2 (no
+    run_id), it is refused by its spec's hash, and seed 0's own old weights still load."""
+    spec, root = finished
+    other = dataclasses.replace(spec, seed=1)
+    Trainer(other, root, tmp_path / "data", progress=False)()
+    mine, theirs = RunDir.of(spec.run_id, root), RunDir.of(other.run_id, root)
+    own = torch.load(mine.final, weights_only=True)
+    shutil.copy(theirs.final, mine.final)
+    said = f"holds run {other.run_id}'s weights (method hand_mlp, task fake-reach, seed 1)"
+    message = re.escape(said)
+    assert main(["eval", spec.run_id, "--results", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and said in err and f"not run {spec.run_id}'s" in err, err
+    with pytest.raises(UserError, match=message):
+        evaluate_weights(spec.run_id, results=root)
+    for where in (mine.weights, mine.final):
+        with pytest.raises(UserError, match=message):
+            mp1bench.load_policy(where)
+    trainer = Trainer(spec, root, tmp_path / "data", runtime=["train.num_threads=1"])
+    with pytest.raises(UserError, match=message):
+        trainer.evaluate_final()
+    with pytest.raises(UserError, match=message):
+        Trainer(spec, root, tmp_path / "data", progress=False).reevaluate("again")
+    assert not mine.extra_evals.exists()  # nothing recorded as seed 0's
+    old = torch.load(theirs.final, weights_only=True)
+    torch.save({k: old[k] for k in ("ema", "spec")}, mine.final)  # schema 0: no run_id
+    with pytest.raises(UserError, match=message):
+        mp1bench.load_policy(mine.weights)
+    torch.save({k: own[k] for k in ("ema", "spec")}, mine.final)
+    assert mp1bench.load_policy(mine.weights).run_spec == spec
+    loose = tmp_path / "elsewhere.pt"  # a file outside any run folder: no owner to check
+    shutil.copy(theirs.final, loose)
+    assert mp1bench.load_policy(loose).run_spec == other

@@ -31,3 +31,27 @@ def test_a_broken_suite_plugin_never_blocks_the_others(monkeypatch, caplog):
     assert "broken" not in suites and "metaworld" in suites
     assert "no_such_module_xyz" in caplog.text
     assert registry.find_task("reach")[1].name == "reach"
+
+
+def test_a_broken_plugin_warns_once_per_process(monkeypatch, caplog):
+    """A report asks for the suites and policies many times: each broken plugin says so once."""
+    from importlib import metadata
+
+    monkeypatch.setattr(registry, "_WARNED", set())
+    real = {g: registry._entry_points(g) for g in (registry.TASK_GROUP, registry.POLICY_GROUP)}
+    broken = {
+        registry.TASK_GROUP: metadata.EntryPoint("bad", "no_such_suite_abc:S", registry.TASK_GROUP),
+        registry.POLICY_GROUP: metadata.EntryPoint(
+            "bad", "no_such_policy_abc:P", registry.POLICY_GROUP
+        ),
+    }
+    monkeypatch.setattr(registry, "_entry_points", lambda g: (*real.get(g, ()), broken[g]))
+    for _ in range(13):
+        registry.all_suites()
+        registry.loadable_policies()
+        registry.find_task("reach")
+    said = [r.getMessage() for r in caplog.records]
+    assert sum("no_such_suite_abc" in m for m in said) == 1
+    assert sum("no_such_policy_abc" in m for m in said) == 1
+    with pytest.raises(UserError, match="no_such_suite_abc"):  # asked for by name: still raised
+        registry.get_suite("bad")

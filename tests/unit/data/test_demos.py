@@ -133,3 +133,39 @@ def test_a_larger_set_never_rescues_a_count_that_generation_gives_up_on(
     with pytest.raises(UserError, match="only 0 of 13"):
         demos.generate_demos("fake-reach", 1, 16, 0, tmp_path, progress=False)
     assert not demos.demo_path("fake", "fake-reach", 1, 16, 0, tmp_path).exists()
+
+
+def test_a_killed_writes_temporary_is_removed_by_the_next_run(fake_suite, tmp_path):
+    """A store write killed mid-way leaves .<store>.<random>.tmp/: the next run that uses the
+    folder removes it once no writer holds that store's lock; a fresh one, or one whose
+    store a live writer has locked, is kept until it is an hour old."""
+    import fcntl
+    import os
+    import time
+
+    path = demos.demo_path("fake", "fake-reach", 2, 16, 0, tmp_path)
+    folder = path.parent
+
+    def temporary(store, age_s):
+        tmp = folder / f".{store}.x{len(list(folder.iterdir()))}abc.tmp"
+        (tmp / "data").mkdir(parents=True)
+        (tmp / "data" / "0.0").write_bytes(b"x")
+        for p in (tmp, tmp / "data", tmp / "data" / "0.0"):
+            os.utime(p, (time.time() - age_s, time.time() - age_s))
+        return tmp
+
+    folder.mkdir(parents=True)
+    killed = temporary(path.name, 120)  # this run's own store, its writer gone
+    other = temporary("n5_p16_s0.zarr", 120)  # another store of the folder, its writer gone
+    fresh = temporary("n7_p16_s0.zarr", 5)  # being written now
+    busy = temporary("n9_p16_s0.zarr", 120)
+    ancient = temporary("n9_p16_s0.zarr", 7200)
+    fd = os.open(folder / "n9_p16_s0.zarr.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # a live writer of n9
+    try:
+        assert demos.generate_demos("fake-reach", 2, 16, 0, tmp_path, progress=False) == path
+    finally:
+        os.close(fd)
+    assert not killed.exists() and not other.exists() and not ancient.exists()
+    assert fresh.exists() and busy.exists()
+    assert read_store(path).n_episodes == 2

@@ -65,7 +65,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mp1bench: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("mp1bench: interrupted", file=sys.stderr)
+        print(
+            "mp1bench: interrupted; run the same command again to resume (finished runs are "
+            "kept, a run in training goes on from its last checkpoint)",
+            file=sys.stderr,
+        )
         return 130
     except OSError as exc:  # a read-only folder, a full disk: one line naming the path
         if isinstance(exc, BrokenPipeError) and stdout_closed():  # `mp1bench list | head -1`

@@ -33,11 +33,12 @@ from mp1bench.train.steps import STEP_CODE
 
 STEP_RATIO = {
     2: {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68},
-    3: {"mp1": 0.53, "dp3": 0.74, "simple_dp3": 0.87, "flowpolicy": 0.68},
+    3: {"mp1": 0.49, "dp3": 0.72, "simple_dp3": 0.79, "flowpolicy": 0.68},
 }
 """Seconds per step of each training step code over those of step code 1, per method: the
 median paired ratios of `make bench-train` (results/train_step_cpu.md, one thread, the cpu
-profile's size, real demo windows). A method not listed (a plugin) is taken at 1."""
+profile's size; code 3 on real demo windows, code 2 on random data). A method not listed (a
+plugin) is taken at 1."""
 
 
 def step_ratio(method: str, code: int) -> float:

@@ -100,7 +100,8 @@ def test_a_signal_to_the_process_group_checkpoints_as_with_one_worker(
     errors = _errors(capsys)
     run = RunDir.of(resolve("mp1", "reach", 0, "smoke")[0].run_id, tmp_path)
     if sig == "SIGINT":
-        assert code == 130 and errors == ["mp1bench: interrupted"], errors
+        assert code == 130 and len(errors) == 1, errors
+        assert errors[0].startswith("mp1bench: interrupted; run the same command again"), errors
         assert run.load_checkpoint()["epoch"] == 1
     else:
         assert code == 3 and len(errors) == 1, errors

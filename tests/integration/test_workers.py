@@ -88,9 +88,10 @@ def test_a_signal_to_the_process_group_checkpoints_as_with_one_worker(
     sig, tmp_path, data_root, capsys, monkeypatch
 ):
     """As `kill -TERM -- -PGID` or Ctrl-C do: the workers and the run get the signal. Ctrl-C:
-    the workers ignore it, epoch 1's evaluation finishes and is checkpointed, exit 130 as
-    with one worker; SIGTERM stops the workers: the run keeps epoch 0's checkpoint and exits
-    3. Either way the same command resumes and finishes."""
+    the workers ignore it, epoch 1's evaluation finishes and is checkpointed, exit 3 or 130 as
+    with one worker (which one depends on where the signal lands); SIGTERM stops the workers:
+    the run keeps epoch 0's checkpoint and exits 3. Either way the same command resumes and
+    finishes."""
 
     def send(pids):
         for pid in [*pids, os.getpid()]:
@@ -99,9 +100,10 @@ def test_a_signal_to_the_process_group_checkpoints_as_with_one_worker(
     code = _train_with_workers(tmp_path, data_root, monkeypatch, send)
     errors = _errors(capsys)
     run = RunDir.of(resolve("mp1", "reach", 0, "smoke")[0].run_id, tmp_path)
-    if sig == "SIGINT":
-        assert code == 130 and len(errors) == 1, errors
-        assert errors[0].startswith("mp1bench: interrupted; run the same command again"), errors
+    if sig == "SIGINT":  # caught by the run's signal handler (exit 3) or, when it lands
+        # outside it, a KeyboardInterrupt (exit 130): one line saying how to resume either way
+        assert code in (3, 130) and len(errors) == 1, errors
+        assert "run the same command again" in errors[0], errors
         assert run.load_checkpoint()["epoch"] == 1
     else:
         assert code == 3 and len(errors) == 1, errors

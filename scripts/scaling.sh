@@ -14,17 +14,10 @@ PROFILE=${1:-cpu}
 PY=${PYTHON:-.venv/bin/python}
 CURVES="assembly stick-pull push-wall push"
 ADROIT="adroit-hammer adroit-door"
-phase() {  # methods tasks seeds
-  for seed in $3; do for task in $2; do for method in $1; do
-    echo "== $(date -u +%FT%TZ) $method $task s$seed"
-    "$PY" -m mp1bench sweep scaling --profile "$PROFILE" --methods "$method" --tasks "$task" \
-      --seeds "$seed" --jobs 1 \
-      || { rc=$?; echo "== $method $task s$seed: sweep exited $rc"; [ "$rc" = 3 ] && exit 3; }
-  done; done; done
-}
-phase "mp1 dp3" "$CURVES" 0
-phase "mp1 dp3" "$ADROIT" 0
-phase "flowpolicy" "$CURVES" 0
-phase "mp1 dp3 flowpolicy" "$CURVES" "1 2"
-phase "mp1 dp3" "$ADROIT" "1 2"
+source scripts/_phase.sh  # the cd above: the working folder is the project root
+phase scaling "mp1 dp3" "$CURVES" 0
+phase scaling "mp1 dp3" "$ADROIT" 0
+phase scaling "flowpolicy" "$CURVES" 0
+phase scaling "mp1 dp3 flowpolicy" "$CURVES" "1 2"
+phase scaling "mp1 dp3" "$ADROIT" "1 2"
 echo "== $(date -u +%FT%TZ) scaling pass finished"

@@ -18,17 +18,10 @@ tasks() {  # a suite's Table-1 tasks, in the paper's order
   "$PY" -c "from mp1bench import registry; s = registry.all_suites()['$1']
 print(' '.join(t for t in s.task_names() if s.task_info(t).in_table1))"
 }
-phase() {  # methods tasks seeds
-  for seed in $3; do for task in $2; do for method in $1; do
-    echo "== $(date -u +%FT%TZ) $method $task s$seed"
-    "$PY" -m mp1bench sweep table1 --profile "$PROFILE" --methods "$method" --tasks "$task" \
-      --seeds "$seed" --jobs 1 \
-      || { rc=$?; echo "== $method $task s$seed: sweep exited $rc"; [ "$rc" = 3 ] && exit 3; }
-  done; done; done
-}
+source scripts/_phase.sh  # the cd above: the working folder is the project root
 METAWORLD=$(tasks metaworld)
 ADROIT=$(tasks adroit)
-phase "mp1 dp3" "$METAWORLD" "$SEEDS"
-phase "flowpolicy simple_dp3" "$METAWORLD" "$SEEDS"
-phase "mp1 dp3 flowpolicy simple_dp3" "$ADROIT" "$SEEDS"
+phase table1 "mp1 dp3" "$METAWORLD" "$SEEDS"
+phase table1 "flowpolicy simple_dp3" "$METAWORLD" "$SEEDS"
+phase table1 "mp1 dp3 flowpolicy simple_dp3" "$ADROIT" "$SEEDS"
 echo "== $(date -u +%FT%TZ) table1 $PROFILE pass finished"

@@ -13,6 +13,7 @@ SCRIPTS = {
     "campaign.sh": ["cpu", "0", "1"],
     "scaling.sh": ["cpu"],
     "ablations.sh": ["cpu", "0"],
+    "table1_long.sh": ["0", "cpu-long"],
 }
 
 

@@ -16,7 +16,7 @@ DRY_RUN ?=
 SLURM_ARGS ?=
 SWEEP_ARGS := $(SEED_ARGS) $(if $(GPUS),--gpus $(GPUS)) $(if $(DRY_RUN),--dry-run) $(SLURM_ARGS)
 
-.PHONY: venv test test-fast lint demo bench bench-train bench-run-cost gpu-check clean table1 ablations ablations-sweep curves scaling scaling-sweep
+.PHONY: venv test test-fast lint demo bench bench-train bench-run-cost gpu-check clean reports table1 ablations ablations-sweep curves scaling scaling-sweep
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -82,6 +82,12 @@ else
 	PYTHON=$(PY) scripts/ablations.sh $(PROFILE) "$(or $(SEEDS),0 1 2)"
 	$(VENV)/bin/mp1bench report ablations --profile $(PROFILE) $(SEED_ARGS) --out results/ablations_$(PROFILE)
 endif
+
+# Every committed report rebuilt from the committed run records alone (a running campaign's
+# uncommitted runs stay out), then the README's results block: `git diff results/` shows what
+# a change to the report code changed.
+reports: $(STAMP)
+	PYTHON=$(PY) scripts/rebuild_reports.sh
 
 bench: bench-train
 	$(PY) benchmarks/latency.py

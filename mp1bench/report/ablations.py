@@ -365,11 +365,12 @@ def flow_reading(c: Comparison) -> str:
         up, down = c.levels if c.lo > 0 else c.levels[::-1]
         p_up, p_down = sorted(_paper_flow_ends(), reverse=True)
         like = (
-            f"it falls from {up:.0f}% to {down:.0f}%, losing {1 - down / up:.0%} of the higher "
+            f"It falls from {up:.0f}% to {down:.0f}%, losing {1 - down / up:.0%} of the higher "
             f"end's success, where the paper's falls from {p_up:.0f}% to {p_down:.0f}% "
-            f"({1 - p_down / p_up:.0%}); no end here is high enough for a {collapse:.0f}-point "
+            f"({1 - p_down / p_up:.0%}). No end here is high enough for a {collapse:.0f}-point "
             "drop"
         )
+        return f"{head} {ours}: lower at {end}, the direction of {which}. {like}."
     return f"{head} {ours}: lower at {end}, the direction of {which}; {like}."
 
 
@@ -496,7 +497,7 @@ def summary_lines(df: pd.DataFrame, tasks: pd.DataFrame, comps: list[Comparison]
             f"- Scale: the {', '.join(map(str, prov['profiles']))} profile trains "
             f"{', '.join(map(str, prov['epochs']))} epochs, a fraction of the paper's, and the "
             "scaling report (`make scaling`) finds MP1 still improving well past the cpu "
-            "profile's budget: an effect measured here is one early in training, which the "
+            "profile's budget. An effect measured here is one early in training, which the "
             "paper's converged runs need not share."
         )
     for c in comps:

@@ -116,7 +116,7 @@ def budget_lines(
     budgets = budget_table(df, other, (here_name, compare_with))
     if len(budgets):
         extra = (
-            "each method over the tasks it has at both budgets (one mean of top-5 per task); "
+            "Each method over the tasks it has at both budgets (one mean of top-5 per task); "
             "the paper's column is its 37-task average, at 1000 epochs (3000 on Adroit)"
         )
         caption = tb.caption_of(f"Budget: {compare_with} beside {here_name}", prov, extra)

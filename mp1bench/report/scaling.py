@@ -287,14 +287,13 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
     evaluated = points[points.step.notna()]
     caveats = (
         (under_way if _unfinished(first) else "")
-        + f"Seeds {_join(evaluated.seed)}, {_join(evaluated.n)} episodes per evaluation: one "
+        + f"Seeds {_join(evaluated.seed)}, {_join(evaluated.n)} episodes per evaluation. One "
         "evaluation of 20 episodes has a 95% interval about 40 points wide near 50%, so a "
         "one-seed gap under about 20 points on one task is not a finding; the mean over tasks "
         "is steadier."
     )
     lines = [
-        f"**Does {r} overtake {o} with more training?** {found[0].upper()}{found[1:]}: "
-        f"{verdict}. {caveats}",
+        f"**Does {r} overtake {o} with more training?** {found} {verdict} {caveats}",
         "",
     ]
     for group in groups[1:]:
@@ -310,7 +309,7 @@ def summary_lines(points: pd.DataFrame, reference: str, other: str) -> list[str]
             part = "".join(alone)
             part += "; runs still under way" if _unfinished(g) else ""
             lines += [
-                f"**The {group} tasks** ({', '.join(both)}{part}): {answer[0]}: {answer[1]}.",
+                f"**The {group} tasks** ({', '.join(both)}{part}): {answer[0]} {answer[1]}",
                 "",
             ]
     return lines
@@ -329,8 +328,8 @@ def _unfinished(points: pd.DataFrame) -> bool:
 
 
 def _answer(points: pd.DataFrame, reference: str, other: str) -> tuple[str, str] | None:
-    """Return (what was measured, what it says) for one group's curves, or None when no task
-    has evaluations of both methods."""
+    """Return (what was measured, what it says) for one group's curves, each as whole
+    sentences, or None when no task has evaluations of both methods."""
     cur = curves(points, "step")
     r, o = label(reference), label(other)
     both = cur[cur.method == reference].merge(
@@ -345,39 +344,39 @@ def _answer(points: pd.DataFrame, reference: str, other: str) -> tuple[str, str]
     if len(early):
         gap_early = float((early.mean_r - early.mean_o).mean())
         parts.append(
-            f"at the cpu profile's {CPU_BUDGET:,} steps {r} averages {early.mean_r.mean():.1f}% "
+            f"At the cpu profile's {CPU_BUDGET:,} steps {r} averages {early.mean_r.mean():.1f}% "
             f"against {o}'s {early.mean_o.mean():.1f}% ({_tasks(len(early))})"
         )
     parts.append(
-        f"at the last step both have reached on each task ({_steps(last.step)}) {r} averages "
-        f"{last.mean_r.mean():.1f}% against {o}'s {last.mean_o.mean():.1f}%, and is at or "
+        f"At the last step both have reached on each task ({_steps(last.step)}), {r} averages "
+        f"{last.mean_r.mean():.1f}% against {o}'s {last.mean_o.mean():.1f}% and is at or "
         f"above it on {int((last.mean_r >= last.mean_o).sum())} of {_tasks(len(last))}"
     )
     nil = last.task[(last.mean_r == 0) & (last.mean_o == 0)].tolist()
     if nil and len(nil) < len(last):  # a tie at 0% counts as "at or above" but says nothing
         parts[-1] += f" (both at 0% on {', '.join(nil)})"
     if last.step.max() < CPU_BUDGET:
-        verdict = "too early to tell: no run has passed the cpu profile's budget yet"
+        verdict = "Too early to tell: no run has passed the cpu profile's budget yet."
     elif max(last.mean_r.max(), last.mean_o.max()) == 0:
-        verdict = "neither has any success yet, so nothing is settled"
+        verdict = "Neither has any success yet, so nothing is settled."
     elif gap_late >= 0:
-        verdict = f"{r} has caught up with {o} on the mean by then"
+        verdict = f"{r} has caught up with {o} on the mean by then."
         if len(early) and gap_early < 0:
-            verdict += _budget_meaning(points, reference, other)
+            verdict += " " + _budget_meaning(points, reference, other)
     elif len(early) and gap_late > gap_early:
         verdict = (
-            f"the gap narrows with training ({gap_early:+.1f} to {gap_late:+.1f} points), so "
+            f"The gap narrows with training ({gap_early:+.1f} to {gap_late:+.1f} points), so "
             "the cpu Table 1's order is in part the short budget's, but "
-            f"{r} has not overtaken {o} by then"
+            f"{r} has not overtaken {o} by then."
         )
     else:
         verdict = (
-            f"the gap does not narrow ({gap_late:+.1f} points at the end), so the cpu Table 1's "
-            "order is not only the short budget's"
+            f"The gap does not narrow ({gap_late:+.1f} points at the end), so the cpu Table 1's "
+            "order is not only the short budget's."
         )
     if len(last) < 2:  # one task cannot speak for the suite
-        verdict = f"on this one task so far, {verdict}"
-    return "; ".join(parts), verdict
+        verdict = f"On this one task so far: {verdict[0].lower()}{verdict[1:]}"
+    return " ".join(p + "." for p in parts), verdict
 
 
 def _budget_meaning(points: pd.DataFrame, reference: str, other: str) -> str:
@@ -390,23 +389,22 @@ def _budget_meaning(points: pd.DataFrame, reference: str, other: str) -> str:
     reached, stays = table["first step reached"], table["ahead from step"]
     where = "this task" if len(reached) == 1 else f"these {len(reached)} tasks"
     text = (
-        f"; so on {where} the cpu Table 1's gap is one of budget: at {CPU_BUDGET:,} steps {r} "
-        "is still learning"
+        f"On {where} the cpu Table 1's gap is one of budget: at {CPU_BUDGET:,} steps {r} "
+        "is still learning."
     )
     steps = [int(v) for v in reached if not isinstance(v, str)]
     held = [int(v) for v in stays if not isinstance(v, str)]
     if steps and len(steps) == len(reached):
         most = max(steps)
-        text += f", it first reached {o} by {most:,} steps ({_times(most)} the cpu budget)"
+        text += f" It first reached {o} by {most:,} steps ({_times(most)} the cpu budget)"
         if held and len(held) == len(stays):
             last = max(held)
             text += (
                 f" and stays at or above it from {last:,} steps ({_times(last)}) "
-                f"on every task: a cpu profile meant to rank the two needs about that many "
-                "steps"
+                "on every task. A cpu profile meant to rank the two needs about that many steps."
             )
         else:
-            text += f", but ends below {o} on some task"
+            text += f", but ends below {o} on some task."
     return text
 
 

@@ -42,7 +42,7 @@ def caption_of(title: str, prov: dict, extra: str = "") -> str:
     """Return a caption: title, extra text, and the profile/epochs/episodes/seeds behind it."""
     profiles = prov.get("profiles") or ["?"]
     src = (
-        f"profile {', '.join(map(str, profiles))}; epochs {_join(prov.get('epochs'))}; "
+        f"Profile {', '.join(map(str, profiles))}; epochs {_join(prov.get('epochs'))}; "
         f"{_join(prov.get('episodes'))} episodes per evaluation; seeds "
         f"{_join(prov.get('seeds'))}; {prov.get('done', 0)}/{prov.get('total', 0)} runs done"
     )

@@ -35,6 +35,27 @@ def test_the_results_block_is_the_reports_own_text():
     assert text[start:end] == module.block(), "run python scripts/readme_results.py"
 
 
+def _sentences(markdown: str) -> list[str]:
+    """Return the prose sentences of `markdown`: tables, figures, headings and comments left
+    out, each list item its own text, markup stripped."""
+    out = []
+    for para in re.split(r"\n\s*\n", markdown):
+        if para.lstrip().startswith(("|", "![", "<!--", "#")):
+            continue
+        for item in re.split(r"\n- ", para):
+            text = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", re.sub(r"[*`]", "", item))
+            out += re.split(r"(?<=[.!?])\s+(?=[A-Z(])", text.replace("\n", " "))
+    return out
+
+
+def test_no_sentence_of_the_results_block_runs_past_40_words():
+    text = README.read_text()
+    block = text[text.index("<!-- results:begin") : text.index("<!-- results:end")]
+    long = [s for s in _sentences(block) if len(s.split()) > 40]
+    assert not long, long
+    assert len(_sentences("A b. C d: e.\n- F g.\n\n| x |")) == 3  # the splitter itself
+
+
 @pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
 def test_every_relative_link_resolves(doc):
     for target in re.findall(r"\]\(([^)\s]+)\)", doc.read_text()):

@@ -32,7 +32,7 @@ def test_build_report_writes_every_table_and_figure(store):
         assert _png_size(png) == (int(FIGSIZE[0] * DPI), int(FIGSIZE[1] * DPI)), name
     text = report.read_text()
     assert "no data" not in text and "reduced profile: not comparable" in text.lower()
-    assert "profile smoke; epochs 2; 4 episodes per evaluation; seeds 0, 1" in text
+    assert "Profile smoke; epochs 2; 4 episodes per evaluation; seeds 0, 1" in text
     t1 = (out / "tables" / "table1.md").read_text()
     assert "(paper 88.2±1.1)" in t1 and "— missing (paper 100±0)" in t1  # hammer not run
     assert "[2/21 tasks]" in t1 and "Reduced profile: not comparable" in t1

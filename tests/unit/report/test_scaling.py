@@ -113,8 +113,8 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     (text, _) = summary_lines(points, "mp1", "dp3")
     assert "caught up" in text and "still under way" not in text
     # MP1 behind at the cpu budget and level at the end: the order is the budget's
-    assert "so on this task the cpu Table 1's gap is one of budget" in text
-    assert "first reached DP3 by 15,120 steps (15x the cpu budget)" in text
+    assert "On this task the cpu Table 1's gap is one of budget" in text
+    assert "It first reached DP3 by 15,120 steps (15x the cpu budget)" in text
     assert "stays at or above it from 15,120 steps (15x) on every task" in text
     blip = [  # MP1 level with DP3 once at step 252 (one noisy evaluation), behind, then level
         {"group": "curves", "method": m, "task": "assembly", "seed": 0, "state": "done",
@@ -154,11 +154,11 @@ def test_a_later_group_gets_its_own_answer_line():
     assert adroit.startswith(
         "**The adroit tasks** (adroit-hammer; adroit-door: DP3 only; runs still under way):"
     )
-    assert "MP1 averages 0.0% against DP3's 50.0%, and is at or above it on 0 of 1 task" in adroit
-    assert "on this one task so far, the gap does not narrow (-50.0 points at the end)" in adroit
+    assert "MP1 averages 0.0% against DP3's 50.0% and is at or above it on 0 of 1 task." in adroit
+    assert "On this one task so far: the gap does not narrow (-50.0 points at the end)" in adroit
     rows += run("adroit", "adroit-door", "mp1", (0.0, 0.0))  # a tie at 0% is named as one
     adroit = summary_lines(pd.DataFrame(rows), "mp1", "dp3")[2]
-    assert "is at or above it on 1 of 2 tasks (both at 0% on adroit-door)" in adroit
+    assert "is at or above it on 1 of 2 tasks (both at 0% on adroit-door)." in adroit
 
 
 def test_the_time_figure_falls_back_to_wall_time_when_a_record_lacks_cpu_time():

@@ -22,7 +22,7 @@ def test_a_caption_names_profile_epochs_episodes_seeds_and_scale():
     prov = {"profiles": ["cpu"], "epochs": [15], "episodes": [10], "seeds": [0], "done": 3,
             "total": 4}  # fmt: skip
     text = tb.caption_of("Table 1", prov, "extra words.")
-    assert text.startswith("Table 1. extra words. profile cpu; epochs 15; 10 episodes")
+    assert text.startswith("Table 1. extra words. Profile cpu; epochs 15; 10 episodes")
     assert "seeds 0; 3/4 runs done" in text and "One seed: means without ±" in text
     assert "Reduced profile: not comparable to the paper's numbers." in text
     paper = tb.caption_of("T", {**prov, "profiles": ["paper"], "seeds": [0, 1, 2]})

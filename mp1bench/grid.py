@@ -84,7 +84,8 @@ def load_experiment(name: str) -> dict[str, Any]:
 
 
 EXPERIMENT_KEYS = (
-    "name", "profile", "notes", "description", "reference", "baseline", "report", "grid",
+    "name", "profile", "notes", "description", "reference", "baseline", "report", "analysis",
+    "grid",
 )  # fmt: skip
 REPORTS = ("standard", "scaling", "ablations")  # the report an experiment is built into
 GRID_KEYS = ("name", "methods", "tasks", "seeds", "variants", "overrides", "profile")

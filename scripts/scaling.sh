@@ -12,9 +12,13 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 PROFILE=${1:-cpu}
 PY=${PYTHON:-.venv/bin/python}
-CURVES="assembly stick-pull push-wall push"
-ADROIT="adroit-hammer adroit-door"
+tasks() {  # a group's tasks in the scaling experiment file, in its order
+  "$PY" -c "from mp1bench.grid import load_experiment
+print(' '.join(next(g['tasks'] for g in load_experiment('scaling')['grid'] if g['name'] == '$1')))"
+}
 source scripts/_phase.sh  # the cd above: the working folder is the project root
+CURVES=$(tasks curves) || exit 2  # a group the experiment file lacks: stop here
+ADROIT=$(tasks adroit) || exit 2
 phase scaling "mp1 dp3" "$CURVES" 0
 phase scaling "mp1 dp3" "$ADROIT" 0
 phase scaling "flowpolicy" "$CURVES" 0

@@ -162,8 +162,8 @@ def latency_table(results_root: Path) -> tuple[pd.DataFrame, str]:
     return pd.DataFrame(out), f"{path.name}: {dev}, batch {rows[0].get('batch', 1)}"
 
 
-def _order_lines(main: pd.DataFrame) -> list[str]:
-    """Return the summary's lines on how the methods rank here (over the tasks every method
+def _order_items(main: pd.DataFrame) -> list[str]:
+    """Return the summary's items on how the methods rank here (over the tasks every method
     has, so that no method's mean holds tasks another's lacks) and in the paper."""
     have = main[main.n_done > 0]
     if not len(have):
@@ -182,13 +182,13 @@ def _order_lines(main: pd.DataFrame) -> list[str]:
         else ""
     )
     if not len(ours):
-        return [f"- No task has a number for every method yet{left_out}."]
+        return [f"No task has a number for every method yet{left_out}."]
     order = ", ".join(f"{_label(m)} {v:.1f}" for m, v in ours.items())
     theirs = {m: paper.paper_value("table1", m, "average") for m in ours.index}
     ranked = sorted((m for m in theirs if theirs[m]), key=lambda m: -theirs[m][0])
     return [
-        f"- Mean success over the {len(common)} tasks every method has (%): {order}{left_out}.",
-        "- The paper's order of these methods (37-task average): "
+        f"Mean success over the {len(common)} tasks every method has (%): {order}{left_out}.",
+        "The paper's order of these methods (37-task average): "
         + ", ".join(f"{_label(m)} {theirs[m][0]:.1f}" for m in ranked)
         + f". Here the order is {'the same' if list(ours.index) == ranked else 'different'}"
         + (" (over the tasks done so far)." if partial else "."),
@@ -217,43 +217,42 @@ def headline_table(main: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _correlation_lines(corr: dict[str, float]) -> list[str]:
-    """Return the summary's lines on the rank correlations with the paper."""
+def _correlation_items(corr: dict[str, float]) -> list[str]:
+    """Return the summary's items on the rank correlations with the paper."""
     lines = []
     if "difficulty_rho" in corr:
         lines.append(
-            f"- Task difficulty: Spearman rho {corr['difficulty_rho']:.2f} between our per-task "
+            f"Task difficulty: Spearman rho {corr['difficulty_rho']:.2f} between our per-task "
             f"success and the paper's difficulty group over {int(corr['difficulty_tasks'])} "
             "Meta-World tasks (negative: the paper's harder groups are harder here too)."
         )
     if "ours_vs_paper_rho" in corr:
         lines.append(
-            f"- Ours against the paper's per column (Adroit tasks, Meta-World groups): Spearman "
+            f"Ours against the paper's per column (Adroit tasks, Meta-World groups): Spearman "
             f"rho {corr['ours_vs_paper_rho']:.2f}."
         )
     return lines
 
 
-def summary_lines(
+def summary_items(
     df: pd.DataFrame, main: pd.DataFrame, reference: str | None, corr: dict[str, float]
 ) -> list[str]:
-    """Return the report's opening summary: what was run, how the methods rank here and in the
-    paper, how sure one can be, and what is missing (computed, so it never goes stale)."""
+    """Return the report's opening summary, one item each: what was run, how the methods rank
+    here and in the paper, how sure one can be, and what is missing (computed, so it never
+    goes stale)."""
     done = df[(df.state == "done") & df.runtime.map(lambda r: not r)]
     seeds = sorted(set(done.seed))
     eps = sorted(set(done.eval_episodes.dropna().astype(int)))
     n_total = int((df.runtime.map(lambda r: not r)).sum())
-    lines = [
-        "## Summary",
-        "",
-        f"- Runs: {len(done)} of {n_total} training cells done (seeds {seeds or '-'}, "
+    items = [
+        f"Runs: {len(done)} of {n_total} training cells done (seeds {seeds or '-'}, "
         f"{', '.join(map(str, eps)) or '-'} episodes per evaluation); "
         f"{int((main.n_done > 0).sum())} (method, task) cells have a number.",
     ]
-    lines += _order_lines(main) + _correlation_lines(corr)
+    items += _order_items(main) + _correlation_items(corr)
     one_seed = len(seeds) <= 1
-    lines += [
-        "- How sure: "
+    items += [
+        "How sure: "
         + (
             "one seed per task, so intervals come from resampling tasks, not seeds; "
             if one_seed
@@ -264,11 +263,10 @@ def summary_lines(
         "averages five such evaluations of one run. Differences of a few points between "
         "methods on one task are noise; the suite-level IQM and probability of improvement are "
         "the numbers to read.",
-        "- Next tiers: seeds 1 and 2 give seed intervals (stratified bootstrap) and the paper's "
+        "Next tiers: seeds 1 and 2 give seed intervals (stratified bootstrap) and the paper's "
         "mean ± std over 3 seeds. The paper's ablations (dispersive loss, flow ratio, demos, "
         "CFG form, NFE) have their own report: `make ablations`.",
-        "",
     ]
     if reference is None:
-        lines.insert(-1, "- No reference method named in the experiment: no improvement test.")
-    return lines
+        items.append("No reference method named in the experiment: no improvement test.")
+    return items

@@ -12,6 +12,7 @@ import pandas as pd
 
 from mp1bench.report import aggregate as agg
 from mp1bench.report import paper
+from mp1bench.report import sections as sec
 from mp1bench.report import tables as tb
 from mp1bench.report.collect import collect
 from mp1bench.report.paper import METHOD_LABELS
@@ -101,17 +102,17 @@ def tier_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def budget_lines(
-    df: pd.DataFrame, job: Any, compare_with: str, tdir: Path, fdir: Path
-) -> list[str]:
-    """Write the budget tables and figure; return their REPORT.md section."""
+def budget_sections(df: pd.DataFrame, job: Any, compare_with: str, fdir: Path) -> list[sec.Section]:
+    """Return the report's part on budgets: the cells done, each method at both budgets (its
+    figure drawn into `fdir`) and the paper's top-5 beside the final weights."""
     prov = agg.provenance(agg.main_rows(df))
     here_name = f"{job.profile or 'this profile'}"
-    lines = ["## Budgets and the final weights", ""]
     tiers = tier_table(df)
     caption = tb.caption_of("Campaign: main-grid cells done per method and suite", prov)
-    tb.write_table(tiers, "tiers", caption, tdir)
-    lines += ["### Cells done", "", tb.to_markdown(tiers, caption), ""]
+    out: list[sec.Section] = [
+        sec.Heading("Budgets and the final weights"),
+        sec.Table("tiers", tiers, caption, "Cells done"),
+    ]
     other = collect(job.experiment, job.root, compare_with, job.seeds)
     budgets = budget_table(df, other, (here_name, compare_with))
     if len(budgets):
@@ -120,36 +121,33 @@ def budget_lines(
             "the paper's column is its 37-task average, at 1000 epochs (3000 on Adroit)"
         )
         caption = tb.caption_of(f"Budget: {compare_with} beside {here_name}", prov, extra)
-        tb.write_table(budgets, "budget_means", caption, tdir)
         fig = budget_plot(budgets, (here_name, compare_with), fdir / "budgets.png", caption)
-        lines += [
-            f"### Each method at the {compare_with} budget, at this one, and in the paper",
-            "",
-            tb.to_markdown(budgets, caption),
-            f"![budgets](figures/{fig.name})",
-            "",
-        ]
+        title = f"Each method at the {compare_with} budget, at this one, and in the paper"
+        after = (f"![budgets](figures/{fig.name})",)
+        out.append(sec.Table("budget_means", budgets, caption, title, after))
     held = held_out_table(agg.main_rows(df))
     if len(held):
-        n = int(df.held_out_n.dropna().max())
-        evals = max(len(e) for e in agg.main_rows(df).eval_epochs if isinstance(e, list))
-        eps = int(df.eval_episodes.dropna().max())
-        optimism = 100 * (top5_optimism(0.5, eps, evals) - 0.5)
-        extra = (
-            f"final weights on {n} held-out episodes (seeds no periodic evaluation used); "
-            f"top-5 is the paper's score, the mean of the best five of {evals} evaluations of "
-            f"{eps} episodes, which reads {optimism:+.1f} points above a constant true rate of "
-            f"50% by chance alone (seeded simulation); interval: Student-t 95% over tasks"
+        caption = tb.caption_of(
+            "The paper's top-5 beside the final weights", prov, _held_out_caption(df)
         )
-        caption = tb.caption_of("The paper's top-5 beside the final weights", prov, extra)
-        tb.write_table(held, "held_out", caption, tdir)
-        lines += [
-            "### The paper's top-5 beside the final weights",
-            "",
-            tb.to_markdown(held, caption),
-            "",
-        ]
-    return lines
+        out.append(
+            sec.Table("held_out", held, caption, "The paper's top-5 beside the final weights")
+        )
+    return out
+
+
+def _held_out_caption(df: pd.DataFrame) -> str:
+    """Return what the held-out table compares, with top-5's optimism at this schedule."""
+    n = int(df.held_out_n.dropna().max())
+    evals = max(len(e) for e in agg.main_rows(df).eval_epochs if isinstance(e, list))
+    eps = int(df.eval_episodes.dropna().max())
+    optimism = 100 * (top5_optimism(0.5, eps, evals) - 0.5)
+    return (
+        f"final weights on {n} held-out episodes (seeds no periodic evaluation used); "
+        f"top-5 is the paper's score, the mean of the best five of {evals} evaluations of "
+        f"{eps} episodes, which reads {optimism:+.1f} points above a constant true rate of "
+        f"50% by chance alone (seeded simulation); interval: Student-t 95% over tasks"
+    )
 
 
 def budget_plot(table: pd.DataFrame, names: tuple[str, str], path: Path, subtitle: str) -> Path:
@@ -157,7 +155,7 @@ def budget_plot(table: pd.DataFrame, names: tuple[str, str], path: Path, subtitl
     37-task average (hollow), side by side per method: does the order turn with budget?"""
     import matplotlib.pyplot as plt
 
-    from mp1bench.report.plots import FIGSIZE, _save, method_colours
+    from mp1bench.report.plots import FIGSIZE, method_colours, save_figure
 
     colours = method_colours(list(table.Method))
     fig, ax = plt.subplots(figsize=FIGSIZE)
@@ -180,4 +178,4 @@ def budget_plot(table: pd.DataFrame, names: tuple[str, str], path: Path, subtitl
     ax.set_ylim(0, 105)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, 1.12), ncol=3, frameon=False, fontsize=8)
     ax.set_title("Mean success at two budgets and in the paper", pad=24)
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)

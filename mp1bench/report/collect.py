@@ -14,7 +14,7 @@ from mp1bench.errors import UserError
 from mp1bench.files import read_json
 from mp1bench.grid import Job, MissingCell, expand
 from mp1bench.paper_data import ABSENT_SUITES
-from mp1bench.records import RunRecords, protocols
+from mp1bench.records import RunRecords, Summary
 
 COLUMNS = [
     "group",
@@ -82,28 +82,7 @@ def _read_run(
     whole)."""
     summ = records.summary()
     if runtime:
-        rec = records.variant(variant)
-        if rec is None:
-            reason = "not re-evaluated" if summ is not None else "base run not finished"
-            return {"state": "missing", "detail": reason}
-        return {
-            "state": "done",
-            "detail": f"re-evaluation {variant} at the final epoch",
-            "profile": summ.profile if summ else None,
-            "epochs": summ.epochs if summ else None,
-            "eval_episodes": rec.n,
-            "eval_epochs": [rec.epoch],
-            "success_rates": [rec.success_rate],
-            "episodes": [list(rec.success)],
-            "success_steps": list(rec.success_step),
-            "top5": rec.success_rate,
-            "final": rec.success_rate,
-            "best": rec.success_rate,
-            "infer_ms": rec.infer_ms_median,
-            "nfe": rec.nfe,
-            "n_params": summ.n_params if summ else None,
-            "profile_deviations": list(summ.profile_deviations) if summ else [],
-        }
+        return _read_variant(records, summ, variant)
     if summ is None:
         run = records.dir
         if run.error.exists():
@@ -118,7 +97,6 @@ def _read_run(
         lost = ", ".join(map(str, state["missing"]))
         return {"state": "missing", "detail": f"incomplete: no evaluation of epochs {lost}"}
     evals = records.evaluations()
-    rates = [e.success_rate for e in evals]
     n_held = int(spec.train.get("final_episodes", 0) or 0)
     held = records.variant(f"final{n_held}") if n_held else None
     return {
@@ -130,17 +108,44 @@ def _read_run(
         "epochs": summ.epochs,
         "eval_episodes": summ.eval_episodes,
         "eval_epochs": [e.epoch for e in evals],
-        "success_rates": rates,
+        "success_rates": [e.success_rate for e in evals],
         "episodes": [list(e.success) for e in evals],
         "success_steps": list(evals[-1].success_step),
-        "top5": protocols.paper_top5(rates),
-        "final": protocols.final(rates),
-        "best": protocols.best(rates),
+        "top5": summ.top5_mean,  # scored once, by the run (train/summary.py)
+        "final": summ.final,
+        "best": summ.best,
         "infer_ms": summ.infer_ms_median,
         "nfe": summ.nfe,
         "n_params": summ.n_params,
         "profile_deviations": list(summ.profile_deviations),
         "videos": [str(records.dir.path / v) for v in evals[-1].videos],
+    }
+
+
+def _read_variant(records: RunRecords, summ: Summary | None, variant: str) -> dict[str, Any]:
+    """Return the measured fields of an inference-only re-evaluation `variant` of a run (its
+    one evaluation is its score), or state "missing" with a reason."""
+    rec = records.variant(variant)
+    if rec is None:
+        reason = "not re-evaluated" if summ is not None else "base run not finished"
+        return {"state": "missing", "detail": reason}
+    return {
+        "state": "done",
+        "detail": f"re-evaluation {variant} at the final epoch",
+        "profile": summ.profile if summ else None,
+        "epochs": summ.epochs if summ else None,
+        "eval_episodes": rec.n,
+        "eval_epochs": [rec.epoch],
+        "success_rates": [rec.success_rate],
+        "episodes": [list(rec.success)],
+        "success_steps": list(rec.success_step),
+        "top5": rec.success_rate,
+        "final": rec.success_rate,
+        "best": rec.success_rate,
+        "infer_ms": rec.infer_ms_median,
+        "nfe": rec.nfe,
+        "n_params": summ.n_params if summ else None,
+        "profile_deviations": list(summ.profile_deviations) if summ else [],
     }
 
 

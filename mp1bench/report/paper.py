@@ -1,5 +1,6 @@
-"""The paper's published numbers and Table-1 layout, read from the packaged data
-(mp1bench/paper_data: paper.csv, transcribed from its LaTeX tables, and layout.toml)."""
+"""The paper's published numbers, tables' layout and claims, read from the packaged data
+(mp1bench/paper_data: paper.csv, transcribed from its LaTeX tables, layout.toml and
+claims.toml)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pandas as pd
 
 from mp1bench.errors import UserError
 from mp1bench.paper_data import ABSENT_SUITES as ABSENT_SUITES  # re-exported: the report's view
-from mp1bench.paper_data import LAYOUT, PAPER_CSV
+from mp1bench.paper_data import CLAIMS, LAYOUT, PAPER_CSV
 
 TABLE1 = LAYOUT["table1"]
 TASK_COLUMNS: tuple[str, ...] = tuple(TABLE1["task_columns"])  # one task each
@@ -20,8 +21,15 @@ TABLE1_COUNTS: dict[str, int] = dict(TABLE1["counts"])
 COLUMN_LABELS: dict[str, str] = dict(LAYOUT["labels"]["columns"])
 METHOD_LABELS: dict[str, str] = dict(LAYOUT["labels"]["methods"])
 NFE_TEXT: dict[str, str] = dict(LAYOUT.get("nfe_text", {}))
-# The flow-ratio ablation's row labels as printed, by the paper's ratio.
-FLOW_RATIO_ROWS = {0.0: "0 (r = t)", 0.25: "0.25", 0.5: "0.50", 0.75: "0.75", 1.0: "1.0"}
+ABLATIONS: dict[str, dict] = dict(LAYOUT.get("ablations", {}))
+# an ablation table's printed row of each of our variants, by group ({} where it has none)
+ABLATION_ROWS: dict[str, dict[str, str]] = {
+    g: dict(a.get("rows", {})) for g, a in ABLATIONS.items()
+}
+# the flow-ratio ablation's row labels as printed, by the paper's ratio
+FLOW_RATIO_ROWS: dict[float, str] = {
+    float(r): text for r, text in ABLATIONS["flow_ratio"]["ratio_rows"].items()
+}
 
 
 @lru_cache(maxsize=4)
@@ -67,3 +75,11 @@ def flow_ratio_label(paper_ratio: float) -> str | None:
         if abs(ratio - paper_ratio) < 1e-9:
             return label
     return None
+
+
+def claim(name: str) -> dict:
+    """Return the paper's claim `name` (claims.toml: says, sign, readings); raise UserError
+    naming the known claims for any other."""
+    if name not in CLAIMS:
+        raise UserError(f"no paper claim named {name!r}: the claims are {', '.join(CLAIMS)}")
+    return CLAIMS[name]

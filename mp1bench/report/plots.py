@@ -1,11 +1,12 @@
-"""Draw the report's figures from already-computed numbers (matplotlib, Agg backend)."""
+"""Draw the report's figures from already-computed numbers (matplotlib, Agg backend): the
+shared size, colours and footnote, and the standard report's figures (the scaling and
+ablations reports draw their own with these)."""
 
 from __future__ import annotations
 
 import textwrap
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
 
 import matplotlib
 
@@ -61,7 +62,7 @@ def _foot(fig: plt.Figure, subtitle: str) -> float:
     return (lines * FOOT_PT * 1.3 + 6) / (fig.get_figheight() * 72)
 
 
-def _save(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) -> Path:
+def save_figure(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) -> Path:
     """Write `fig` with `subtitle` at its foot, the axes laid out below `top` (a fraction)."""
     fig.tight_layout(rect=(0, _foot(fig, subtitle), 1, top))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -98,7 +99,7 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
     axes[0][0].set_ylabel("success rate (%)")
     axes[0][0].legend(fontsize=8)
     fig.suptitle("Success vs inference time: two machines, two sizes, two panels", fontsize=10)
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)
 
 
 MARKERS = ("o", "s", "^", "D", "v", "P")
@@ -142,7 +143,7 @@ def learning_curves(curves: pd.DataFrame, path: Path, subtitle: str) -> Path:
         ax.axis("off")
     axes[0][0].set_ylabel("success rate (%)")
     axes[0][0].legend(fontsize=7)
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)
 
 
 def _over(method: str, points: pd.DataFrame) -> str:
@@ -174,7 +175,7 @@ def sweep_panels(
     axes[0][0].set_ylim(0, _success_top([sweep for sweep, _ in panels]))  # shared, from 0
     axes[0][0].set_ylabel("success rate (%)")
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)
 
 
 def sweep_plot(
@@ -211,7 +212,7 @@ def sweep_plot(
     ax.set_ylabel("success rate (%)")
     ax.set_title(title)
     ax.legend()
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)
 
 
 def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
@@ -243,7 +244,7 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     bars = matplotlib.lines.Line2D([], [], color="grey", lw=10, alpha=0.35)
     handles = ([] if none else [bars]) + [mark]
     ax.legend(handles, ([] if none else [ci]) + ["IQM"], fontsize=8, loc="lower right")
-    return _save(fig, path, subtitle)
+    return save_figure(fig, path, subtitle)
 
 
 def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: str) -> Path:
@@ -271,109 +272,4 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
     ax.set_title(title, fontsize=10)
     # the legend beside the axes, where it covers no marker
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
-    return _save(fig, path, subtitle)
-
-
-def scaling_curves(
-    curves: pd.DataFrame,
-    x: str,
-    xlabel: str,
-    path: Path,
-    subtitle: str,
-    name_of: Callable[[str], str] = str,
-    budget: float | None = None,
-    order: list[str] | None = None,
-    xlim: tuple[float, float] | None = None,
-    panels: Sequence[str] | None = None,
-) -> Path:
-    """Draw success (%) against `x` per task (one panel each, in `panels`' order when given,
-    else as the rows come) and method, with the 95% band
-    (columns task, method, x, mean, lo, hi, partial): a method's points from a part-way run
-    are joined by a dashed line and its legend entry says so. `budget` draws a dotted
-    vertical line there (the cpu profile's steps). `order` fixes each method's legend place
-    (default: as the rows come); its colour is the method's own (`method_colours`)."""
-    have = set(curves["task"])
-    tasks = [t for t in (panels or dict.fromkeys(curves["task"])) if t in have]
-    ncol = min(len(tasks), 4)
-    nrow = -(-len(tasks) // ncol)
-    fig, axes = plt.subplots(
-        nrow, ncol, figsize=(3.0 * ncol + 1.0, 3.2 * nrow + 0.8), squeeze=False, sharey=True
-    )
-    methods = [m for m in (order or dict.fromkeys(curves["method"])) if m in set(curves.method)]
-    colours = method_colours(order or methods)
-    for ax, task in zip(axes.flat, tasks):
-        for method in methods:
-            c = curves[(curves["task"] == task) & (curves["method"] == method)].sort_values(x)
-            if c.empty:
-                continue
-            part = bool(c["partial"].any())
-            ax.plot(
-                c[x], c["mean"], marker="o", ms=3, color=colours[method], ls="--" if part else "-",
-                label=name_of(method) + (" (part-way)" if part else ""),
-            )  # fmt: skip
-            ax.fill_between(c[x], c["lo"], c["hi"], alpha=0.15, color=colours[method], lw=0)
-        if budget is not None:
-            first = ax is axes.flat[0]
-            ax.axvline(
-                budget, color="grey", ls=":", lw=1, label="cpu profile's steps" if first else None
-            )
-        ax.set_xscale("log")
-        if xlim is not None:
-            ax.set_xlim(*xlim)
-        ax.set_ylim(-2, 102)
-        ax.set_title(task, fontsize=10)
-        ax.set_xlabel(xlabel, fontsize=8)
-        ax.legend(fontsize=7, loc="upper left")
-    for ax in list(axes.flat)[len(tasks) :]:
-        ax.axis("off")
-    for row in axes:
-        row[0].set_ylabel("success rate (%), 95% band")
-    return _save(fig, path, subtitle)
-
-
-class Paired(NamedTuple):
-    """One panel of `paired_differences`: a comparison's per-task differences (points, tasks
-    in the order to draw top to bottom), their mean and interval (low NaN: none), and the
-    paper's per-task difference where it prints one (None elsewhere; empty: nowhere)."""
-
-    name: str
-    tasks: Sequence[str]
-    diffs: Sequence[float]
-    mean: float
-    lo: float
-    hi: float
-    paper: Sequence[float | None] = ()
-
-
-def paired_differences(
-    panels: Sequence[Paired | tuple], title: str, path: Path, subtitle: str
-) -> Path:
-    """Draw, one panel per comparison, each task's difference as a dot (the paper's, where
-    given, as a hollow one on the same row), the mean with its interval as a bar below the
-    tasks (no bar when there is no interval), and a line at 0."""
-    fig, axes = plt.subplots(1, len(panels), figsize=FIGSIZE, squeeze=False)
-    for ax, panel in zip(axes[0], panels):
-        p = Paired(*panel)
-        ys = list(range(len(p.tasks), 0, -1))  # the first task on top, the mean at 0
-        ax.scatter(p.diffs, ys, color="tab:blue", zorder=3, label="ours")
-        papers = [(v, y) for v, y in zip(p.paper, ys) if v is not None]
-        if papers:
-            ax.scatter([v for v, _ in papers], [y for _, y in papers], facecolors="none",
-                       edgecolors="tab:blue", zorder=3, label="the paper's")  # fmt: skip
-        ax.set_yticks([*ys, 0], [*p.tasks, "mean"], fontsize=7)
-        ax.axvline(0, color="grey", linewidth=0.8)
-        err = None if p.lo != p.lo else [[p.mean - p.lo], [p.hi - p.mean]]
-        what = "mean, 95% interval" if err else "mean (too few tasks for an interval)"
-        ax.errorbar([p.mean], [0], xerr=err, marker="D", color="tab:red", capsize=4, label=what)
-        ax.set_ylim(-0.8, len(p.tasks) + 0.6)
-        ax.set_title(textwrap.fill(p.name, 32), fontsize=8)  # long names: two lines, no overlap
-        ax.set_xlabel("difference (points)")
-    # one legend for all panels, above them, where it hides no task's dot
-    seen: dict[str, Any] = {}
-    for ax in axes[0]:
-        for handle, name in zip(*ax.get_legend_handles_labels()):
-            seen.setdefault(name, handle)
-    fig.suptitle(title, fontsize=10)
-    fig.legend(list(seen.values()), list(seen), loc="upper center", ncol=len(seen), fontsize=7,
-               bbox_to_anchor=(0.5, 0.95), frameon=False)  # fmt: skip
-    return _save(fig, path, subtitle, top=0.92)
+    return save_figure(fig, path, subtitle)

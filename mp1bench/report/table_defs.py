@@ -187,7 +187,7 @@ def _paper_cell(table: str, method: str | None, col: str) -> str:
     return (paper.paper_text(table, method, col) if method else None) or "none"
 
 
-DISPERSIVE_ROWS = {"on": "MP1", "off": "-Loss_dis"}  # our variant -> the paper's row
+DISPERSIVE_ROWS = paper.ABLATION_ROWS["dispersive"]  # our variant -> the paper's row
 
 
 def _dispersive_text(_tasks: pd.DataFrame, variant: str, col: str) -> str:

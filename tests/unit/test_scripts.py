@@ -48,3 +48,16 @@ def test_script_stops_only_on_a_signalled_sweep(tmp_path, script, sweep_rc):
     else:  # every sweep of the pass is tried, and the pass ends
         assert proc.returncode == 0 and n > 1, (proc.returncode, n, proc.stderr)
         assert "pass finished" in proc.stdout
+
+
+def test_the_scaling_script_trains_the_experiment_files_tasks(tmp_path):
+    """scaling.sh lists no task of its own: its sweeps cover the scaling experiment's tasks."""
+    from mp1bench.grid import load_experiment
+
+    fake, calls = _fake_python(tmp_path, 0)
+    subprocess.run(
+        ["bash", str(ROOT / "scripts" / "scaling.sh"), "cpu"],
+        env={**os.environ, "PYTHON": str(fake)}, capture_output=True, timeout=120, check=True,
+    )  # fmt: skip
+    swept = {line.split("--tasks ")[1].split()[0] for line in calls.read_text().splitlines()}
+    assert swept == {t for g in load_experiment("scaling")["grid"] for t in g["tasks"]}

@@ -3,17 +3,25 @@ that equal the records' numbers, verdicts that follow the interval, and one line
 comparison without runs."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from mp1bench.grid import load_experiment
 from mp1bench.report import build_report
 from mp1bench.report.ablations import Comparison, compare, flow_reading
 from mp1bench.report.collect import collect
+from mp1bench.report.paper import claim
 
 TASKS = '["door-open", "button-press", "drawer-close", "reach", "push"]'
+# the built-in ablations' comparisons, as mp1bench/experiments/ablations.toml declares them
+COMPARISONS = "".join(
+    "\n[[analysis.comparisons]]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in c.items())
+    for c in load_experiment("ablations")["analysis"]["comparisons"]
+)
 EXPERIMENT = f"""
 profile = "smoke"
 reference = "mp1"
@@ -57,7 +65,7 @@ tasks = ["door-open"]
 seeds = [0]
 variants = [{{ name = "nfe=1", runtime = {{ nfe = 1 }} }},
             {{ name = "nfe=2", runtime = {{ nfe = 2 }} }}]
-"""
+{COMPARISONS}"""
 
 
 @pytest.fixture(scope="module")
@@ -117,8 +125,11 @@ def test_a_standard_report_leaves_out_figures_of_groups_it_lacks(tmp_path, fake_
     assert "learning_curves" in text and "No run of it" not in text
 
 
+READINGS = tuple(claim("flow_ratio")["readings"])  # the paper's flow ratio read two ways
+
+
 def _comp(lo: float, hi: float, sign: int = 1, paper_diff: float | None = None) -> Comparison:
-    return Comparison("dispersive", "x − y", "claim", sign, paper_diff, tasks=("a",) * 5,
+    return Comparison("pair", "x − y", "claim", sign, paper_diff, tasks=("a",) * 5,
                       diffs=(1.0,) * 5, mean=(lo + hi) / 2, lo=lo, hi=hi)  # fmt: skip
 
 
@@ -136,6 +147,13 @@ def test_the_verdict_follows_the_interval(lo, hi, sign, verdict):
     assert _comp(lo, hi, sign).verdict() == verdict
 
 
+def test_a_claim_read_two_ways_gets_the_reading_the_interval_supports():
+    ends = dataclasses.replace(_comp(1.0, 5.0, 0), shape="ends", readings=READINGS)
+    assert ends.verdict() == "the code's reading"  # X (share 0) above Y (share 1)
+    assert dataclasses.replace(ends, lo=-5.0, hi=-1.0).verdict() == "the text's reading"
+    assert dataclasses.replace(ends, lo=-1.0).verdict().startswith("cannot settle")
+
+
 def test_the_verdict_says_whether_the_papers_difference_is_inside():
     assert _comp(1.0, 5.0, 1, 4.4).verdict() == "supports its direction; the paper's +4.4 is inside"
     assert _comp(6.0, 9.0, 1, 4.4).verdict().endswith("the paper's +4.4 is outside")
@@ -145,21 +163,21 @@ def test_the_verdict_says_whether_the_papers_difference_is_inside():
 
 
 def test_no_interval_and_no_runs_settle_nothing():
-    few = Comparison("dispersive", "x − y", "c", 1, tasks=("a", "b"), diffs=(30.0, 40.0), mean=35.0)
+    few = Comparison("pair", "x − y", "c", 1, tasks=("a", "b"), diffs=(30.0, 40.0), mean=35.0)
     assert (
         math.isnan(few.lo) and few.verdict() == "cannot settle (2 tasks: too few for an interval)"
     )
-    assert Comparison("dispersive", "x − y", "c", 1).verdict() == "no runs yet"
+    assert Comparison("pair", "x − y", "c", 1).verdict() == "no runs yet"
 
 
 def test_equal_on_every_task_settles_nothing():
     """Both methods failing everywhere gives a zero-width interval at 0: no finding."""
     zero = compare(_runs([(t, 0, 0.0) for t in "abcd"]), _runs([(t, 0, 0.0) for t in "abcd"]),
-                   "demos_gap", "x − y", sign=1)  # fmt: skip
+                   "methods", "x − y", sign=1)  # fmt: skip
     assert (zero.lo, zero.hi) == (0.0, 0.0)
     assert zero.verdict() == "cannot settle (equal on every task, both at 0%)"
     tied = compare(_runs([(t, 0, 0.5) for t in "abc"]), _runs([(t, 0, 0.5) for t in "abc"]),
-                   "demos_gap", "x − y", sign=1)  # fmt: skip
+                   "methods", "x − y", sign=1)  # fmt: skip
     assert tied.verdict() == "cannot settle (equal on every task)"
 
 
@@ -170,11 +188,11 @@ def _runs(rows):
 def test_the_interval_is_a_t_interval_and_uneven_seeds_pair_by_task():
     x = _runs([("a", 0, 0.9), ("a", 1, 0.8), ("b", 0, 0.9), ("c", 1, 0.9)])
     y = _runs([("a", 0, 0.1), ("b", 0, 0.1), ("c", 0, 0.1), ("d", 0, 0.5)])  # d: Y only
-    c = compare(x, y, "dispersive", "x − y", sign=1)
+    c = compare(x, y, "pair", "x − y", sign=1)
     assert c.tasks == ("a", "b", "c") and c.diffs == pytest.approx((75.0, 80.0, 80.0))
     assert c.poi[0] == 1.0  # X beats Y on every run, whichever seeds each task has
     five = compare(_runs([(t, 0, v) for t, v in zip("abcde", (0.3, 0.3, 0.2, 0.2, 0.0))]),
-                   _runs([(t, 0, 0.1) for t in "abcde"]), "dispersive", "x − y")  # fmt: skip
+                   _runs([(t, 0, 0.1) for t in "abcde"]), "pair", "x − y")  # fmt: skip
     half = 2.776445 * np.std([20, 20, 10, 10, -10], ddof=1) / math.sqrt(5)  # t(4) quantile
     assert (five.lo, five.hi) == pytest.approx((10 - half, 10 + half))
     assert five.verdict() == "cannot settle (the interval includes 0)"  # a bootstrap says > 0
@@ -188,7 +206,7 @@ def test_the_flow_reading_follows_the_measured_ends():
     assert "the text's reading" in flow_reading(_comp(-40.0, -10.0))
     assert "cannot tell the readings apart" in flow_reading(_comp(-10.0, 40.0))
     assert "outside it at either end" in flow_reading(_comp(-10.0, 40.0))  # 70 is neither
-    low = dataclasses.replace(_comp(-10.0, 40.0), kind="flow_ends", levels=(19.0, 11.0))
+    low = dataclasses.replace(_comp(-10.0, 40.0), shape="ends", levels=(19.0, 11.0))
     assert "cannot happen at this scale" in flow_reading(low)  # 19%: no room to fall 70
     high = dataclasses.replace(low, levels=(90.0, 85.0))
     settled = dataclasses.replace(low, lo=1.0, hi=20.0, mean=10.0, levels=(18.0, 8.0))
@@ -197,5 +215,33 @@ def test_the_flow_reading_follows_the_measured_ends():
     assert "neither end collapses here" in flow_reading(high)
     assert "under the code's reading lies inside" in flow_reading(_comp(-10.0, 80.0))
     assert "under either reading lies inside" in flow_reading(_comp(-75.0, 80.0))
-    few = Comparison("flow_ends", "ends", "", 0, tasks=("a", "b"), diffs=(5.0, 6.0), mean=5.5)
+    few = Comparison("ends", "ends", "", 0, tasks=("a", "b"), diffs=(5.0, 6.0), mean=5.5)
     assert "too few for an interval" in flow_reading(few)
+
+
+@pytest.mark.parametrize(
+    ("spec", "says"),
+    [
+        ({"group": "g", "shape": "middle"}, "shape 'middle' is not one of pair, ends, trend"),
+        ({"group": "g", "x": "on"}, "shape 'pair' is not one of"),  # a pair names x and y
+        ({"group": "g", "shape": "ends", "colour": 1}, "has unknown key(s) colour"),
+        ({"group": "g", "shape": "ends", "claim": "nope"}, "no paper claim named 'nope'"),
+    ],
+)
+def test_a_declared_comparison_is_checked_in_one_line(spec, says):
+    from mp1bench.errors import UserError
+    from mp1bench.report.ablations import declared
+
+    with pytest.raises(UserError) as err:
+        declared({"name": "e", "analysis": {"comparisons": [spec]}})
+    assert says in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_built_in_comparisons_test_the_papers_claims():
+    from mp1bench.report.ablations import declared
+
+    specs = declared(load_experiment("ablations"))
+    assert [s["claim"] for s in specs if "claim" in s] == [
+        "dispersive", "flow_ratio", "demos_gap", "demos_trend",
+    ]  # fmt: skip
+    assert {s["shape"] for s in specs} == {"pair", "ends", "trend", "methods"}

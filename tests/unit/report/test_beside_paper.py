@@ -2,7 +2,7 @@
 
 import pandas as pd
 
-from mp1bench.report.beside_paper import _order_lines
+from mp1bench.report.beside_paper import _order_items
 
 
 def test_methods_are_ranked_over_the_tasks_every_method_has():
@@ -15,13 +15,13 @@ def test_methods_are_ranked_over_the_tasks_every_method_has():
         ],
         columns=["method", "task", "mean"],
     ).assign(n_done=1)
-    first = _order_lines(main)[0]
+    first = _order_items(main)[0]
     # over all of each method's tasks DP3 (65) would lead MP1 (50); on door-open MP1 leads
     assert "over the 1 tasks every method has" in first
     assert first.index("MP1 90.0") < first.index("DP3 80.0")
     assert "2 tasks that not every method has yet are left out" in first
     none_shared = main[main.task != "door-open"]
-    assert _order_lines(none_shared)[0].startswith("- No task has a number for every method")
+    assert _order_items(none_shared)[0].startswith("No task has a number for every method")
 
 
 def test_no_rank_correlation_is_given_over_fewer_than_five_points():

@@ -6,8 +6,12 @@ import shutil
 import struct
 import time
 
+import pytest
+
+from mp1bench.errors import UserError
 from mp1bench.files import _umask
 from mp1bench.report import build_report
+from mp1bench.report import sections as sec
 from mp1bench.report.plots import DPI, FIGSIZE
 
 FIGURES = ["success_vs_time", "learning_curves", "success_vs_demos", "success_vs_nfe", "iqm"]
@@ -48,8 +52,9 @@ def test_build_report_writes_every_table_and_figure(store):
 
 
 def _stub_builder(monkeypatch, during=None):
-    """Make every build write REPORT.md and two tables naming its build number; the first
-    build calls `during()` (a second writer into the same folder) half-way."""
+    """Make every build return sections that write REPORT.md and two tables naming its build
+    number; the first build calls `during()` (a second writer into the same folder) half-way,
+    after writing the first table."""
     import mp1bench.report.build as build
 
     count = []
@@ -61,10 +66,9 @@ def _stub_builder(monkeypatch, during=None):
         (job.out_dir / "tables" / "a.md").write_text(f"build {n}\n")
         if n == 1 and during is not None:
             during()
-        (job.out_dir / "tables" / "b.md").write_text(f"build {n}\n")
-        (job.out_dir / "REPORT.md").write_text(f"build {n}\n")
+        return [sec.TextFile("tables/b.md", f"build {n}\n"), sec.Paragraph(f"build {n}")]
 
-    monkeypatch.setattr(build, "_builder", lambda kind: builder)
+    monkeypatch.setattr(build, "builder_of", lambda kind: builder)
     return count
 
 
@@ -127,3 +131,16 @@ def test_a_killed_builds_scratch_is_removed_by_the_next_build(store, tmp_path, m
     build_report(str(exp), results_root=results, out=tmp_path / "rep")
     assert not stale.exists() and live.exists()
     assert (tmp_path / "rep").stat().st_mode & 0o777 == 0o777 & ~_umask()
+
+
+def test_the_builder_is_the_one_its_report_key_names(tmp_path):
+    import mp1bench.report.build as build
+    from mp1bench.grid import REPORTS
+
+    assert set(build.BUILDERS) == set(REPORTS)  # every report grid.py accepts has a builder
+    assert all(callable(build.builder_of(kind)) for kind in build.BUILDERS)
+    with pytest.raises(UserError) as err:
+        build.builder_of("tabel1")
+    assert str(err.value) == (
+        "no report named 'tabel1': the reports are standard, scaling, ablations"
+    )

@@ -10,6 +10,7 @@ import pytest
 from PIL import Image
 
 from mp1bench.report import plots
+from mp1bench.report.ablations.figures import paired_differences
 
 SIZE = (int(plots.FIGSIZE[0] * plots.DPI), int(plots.FIGSIZE[1] * plots.DPI))
 
@@ -35,7 +36,7 @@ def test_paired_differences_with_and_without_an_interval(tmp_path):
         ("on − off", ["a", "b", "c"], [1.0, -2.0, 5.0], 1.3, -1.0, 4.0),
         ("ends", ["a"], [3.0], 3.0, math.nan, math.nan),
     ]
-    path = plots.paired_differences(panels, "title", tmp_path / "p.png", "sub")
+    path = paired_differences(panels, "title", tmp_path / "p.png", "sub")
     assert _size(path) == SIZE
 
 
@@ -61,7 +62,7 @@ def test_a_shared_success_axis_reaches_the_highest_panel():
 def test_the_iqm_legend_shows_an_interval_bar_only_when_bars_are_drawn(tmp_path, monkeypatch):
     """Bars take their method's colour; with no interval to draw, the legend has no bar."""
     drawn = []
-    monkeypatch.setattr(plots, "_save", lambda fig, path, subtitle, top=1.0: drawn.append(fig))
+    monkeypatch.setattr(plots, "save_figure", lambda fig, *_, **__: drawn.append(fig))
     iqm = pd.DataFrame({"method": ["MP1", "DP3"], "iqm": [40.0, 50.0], "lo": [30.0, 35.0],
                         "hi": [55.0, 60.0], "interval": ["tasks", "tasks"]})  # fmt: skip
     plots.iqm_plot(iqm, tmp_path / "a.png", "sub")

@@ -9,6 +9,7 @@ import re
 import pytest
 
 from mp1bench.cli import main
+from mp1bench.grid import load_experiment
 from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import run_lock
@@ -19,10 +20,19 @@ from mp1bench.report.scaling import (
     eval_points,
     headline_table,
     reach_table,
+    summary_paragraphs,
     training_clock,
 )
+from mp1bench.report.scaling.declared import Declared
 from mp1bench.train import Trainer
 from mp1bench.train.trainer import Preempted
+
+EARLY = Declared.of(load_experiment("scaling")).early  # the built-in experiment's: cpu, 1,008
+
+
+def summary(points, reference: str, other: str) -> list[str]:
+    return summary_paragraphs(points, reference, other, EARLY)
+
 
 EXPERIMENT = """
 profile = "{profile}"
@@ -34,6 +44,10 @@ methods = ["hand_mlp", "fake_mlp"]
 tasks = ["fake-reach"]
 seeds = [0]
 overrides = {{ eval_epochs = [0, 1, 3] }}
+
+[analysis]
+budgets = [1000, 2000]
+early = {{ profile = "cpu", steps = 1008 }}
 """
 
 
@@ -99,8 +113,6 @@ def test_a_part_way_run_is_drawn_as_far_as_it_goes(experiment, plugin_entry_poin
 def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
     import pandas as pd
 
-    from mp1bench.report.scaling import summary_lines
-
     rows = [  # two finished runs on one task, and a pending run with no evaluation
         {"group": "curves", "method": m, "task": "assembly", "seed": 0, "state": "done",
          "epoch": e, "step": 63.0 * (e + 1), "success_rate": r, "k": 20 * r, "n": 20}
@@ -110,7 +122,7 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
           "epoch": float("nan"), "step": float("nan"), "success_rate": float("nan"),
           "k": float("nan"), "n": float("nan")}]  # fmt: skip
     points = pd.DataFrame(rows)
-    (text, _) = summary_lines(points, "mp1", "dp3")
+    (text,) = summary(points, "mp1", "dp3")
     assert "caught up" in text and "still under way" not in text
     # MP1 behind at the cpu budget and level at the end: the order is the budget's
     assert "On this task the cpu Table 1's gap is one of budget" in text
@@ -122,20 +134,18 @@ def test_the_summary_calls_runs_under_way_only_those_with_evaluations():
         for m, rates in (("mp1", (0.3, 0.4, 0.9)), ("dp3", (0.3, 0.85, 0.9)))
         for e, r in zip((3, 15, 239), rates)
     ]  # fmt: skip
-    (text, _) = summary_lines(pd.DataFrame(blip), "mp1", "dp3")
+    (text,) = summary(pd.DataFrame(blip), "mp1", "dp3")
     assert "first reached DP3 by 252 steps" in text and "from 15,120 steps (15x)" in text
     level = points.assign(success_rate=lambda d: d.success_rate.where(d.epoch != 15, 0.9))
-    assert "gap is one of budget" not in summary_lines(level, "mp1", "dp3")[0]  # no gap at 1k
+    assert "gap is one of budget" not in summary(level, "mp1", "dp3")[0]  # no gap at 1k
     partial = points.assign(state=lambda d: d.state.where(d.method != "dp3", "partial"))
-    assert "still under way" in summary_lines(partial, "mp1", "dp3")[0]
+    assert "still under way" in summary(partial, "mp1", "dp3")[0]
 
 
 def test_a_later_group_gets_its_own_answer_line():
     """The headline answers from the first group; Adroit, where MP1 never learns and DP3 does,
     gets its own line rather than vanishing from the answer or diluting the first's."""
     import pandas as pd
-
-    from mp1bench.report.scaling import summary_lines
 
     def run(group, task, method, rates, state="done"):
         return [{"group": group, "method": method, "task": task, "seed": 0, "state": state,
@@ -144,20 +154,20 @@ def test_a_later_group_gets_its_own_answer_line():
 
     rows = run("curves", "assembly", "mp1", (0.4, 0.9)) + run("curves", "assembly", "dp3",
                                                               (0.85, 0.9))  # fmt: skip
-    alone = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
+    alone = summary(pd.DataFrame(rows), "mp1", "dp3")
     rows += run("adroit", "adroit-hammer", "mp1", (0.0, 0.0), "partial")
     rows += run("adroit", "adroit-hammer", "dp3", (0.1, 0.5))
     rows += run("adroit", "adroit-door", "dp3", (0.0, 0.0))  # MP1 has no run there yet
-    lines = summary_lines(pd.DataFrame(rows), "mp1", "dp3")
+    lines = summary(pd.DataFrame(rows), "mp1", "dp3")
     assert lines[0] == alone[0]  # the first group's answer is its own
-    adroit = lines[2]
+    adroit = lines[1]
     assert adroit.startswith(
         "**The adroit tasks** (adroit-hammer; adroit-door: DP3 only; runs still under way):"
     )
     assert "MP1 averages 0.0% against DP3's 50.0% and is at or above it on 0 of 1 task." in adroit
     assert "On this one task so far: the gap does not narrow (-50.0 points at the end)" in adroit
     rows += run("adroit", "adroit-door", "mp1", (0.0, 0.0))  # a tie at 0% is named as one
-    adroit = summary_lines(pd.DataFrame(rows), "mp1", "dp3")[2]
+    adroit = summary(pd.DataFrame(rows), "mp1", "dp3")[1]
     assert "is at or above it on 1 of 2 tasks (both at 0% on adroit-door)." in adroit
 
 
@@ -182,3 +192,14 @@ def test_the_headline_compares_the_methods_on_the_tasks_both_have_reached():
     head = headline_table(pd.DataFrame(rows), ["mp1", "dp3"], budgets=(1000, 2000))
     assert head["~1k steps"].tolist() == ["40.0 (1 of 2 tasks)", "80.0 (1 of 2 tasks)"]
     assert head["~2k steps"].tolist() == ["—", "—"]
+
+
+def test_a_scaling_report_says_in_one_line_what_its_experiment_file_lacks():
+    from mp1bench.errors import UserError
+
+    with pytest.raises(UserError, match=r"\[analysis\] names no budgets, early"):
+        Declared.of({"name": "e"})
+    with pytest.raises(UserError, match=r"unknown key\(s\) budget$"):
+        Declared.of({"name": "e", "analysis": {"budget": [1]}})
+    built_in = Declared.of(load_experiment("scaling"))
+    assert built_in.budgets[0] == 1000 and built_in.early.steps == 1008

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mp1bench.pretrained import evaluate_weights
+from mp1bench.records import RunRecords
 from mp1bench.records.layout import RunDir
 from mp1bench.runner import expand
-from mp1bench.train import Trainer
 
 
 def main() -> None:
@@ -49,11 +50,12 @@ def main() -> None:
         run = RunDir.of(job.spec.run_id, args.results)
         if not run.done:
             continue
-        curve = [r["success_rate"] for r in run.read_evals()]
+        curve = [e.success_rate for e in RunRecords(run.path.name, run).evaluations()]
         n = job.spec.train["eval_episodes"]
-        trainer = Trainer(job.spec, args.results, args.data, progress=False)
         rates = [curve[-1]] + [
-            trainer.evaluate_final(range(k * n, (k + 1) * n))["success_rate"]
+            evaluate_weights(job.spec.run_id, [], range(k * n, (k + 1) * n), args.results)[
+                "success_rate"
+            ]
             for k in range(1, args.sets + 1)
         ]
         p = float(np.mean(rates))

@@ -51,3 +51,18 @@ def stop_signals() -> Iterator[dict[str, int]]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def device_name(device: torch.device | str) -> str:
+    """Return a human-readable name of the device (GPU name, or the CPU model)."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.get_device_name(device)
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "cpu"

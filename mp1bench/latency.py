@@ -11,7 +11,6 @@ Its rows are drawn as Markdown by `report.tables.latency_markdown`.
 
 from __future__ import annotations
 
-import platform
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
@@ -21,6 +20,7 @@ import torch
 from mp1bench import profiles, registry
 from mp1bench.errors import UserError
 from mp1bench.evaluate import time_calls
+from mp1bench.host import device_name as device_name  # re-exported
 from mp1bench.interface import Batch, Shapes
 from mp1bench.nn.normalizer import MinMaxNormalizer
 
@@ -49,21 +49,6 @@ COLUMNS = (
     "train_step_ms",  # compute_loss + backward, median (None without train=True)
     "train_batch",  # batch of the timed training step (None without train=True)
 )
-
-
-def device_name(device: torch.device | str) -> str:
-    """Return a human-readable name of the device (GPU name, or the CPU model)."""
-    device = torch.device(device)
-    if device.type == "cuda":
-        return torch.cuda.get_device_name(device)
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "cpu"
 
 
 def policy_config(
@@ -222,14 +207,7 @@ def measure_latency(
     tb = train_batch or TRAIN_BATCH.get(size, 32)
     data = random_batch(shapes, tb, device, actions=True, seed=seed) if train else None
     train_times = _train_times(policies, data, device, train_reps or max(3, reps // 10))
-    where = {
-        "size": size,
-        "device": device.type,
-        "device_name": device_name(device),
-        "threads": torch.get_num_threads(),
-        "batch": batch,
-        "fast": bool(fast),
-    }
+    where = _where(size, device, batch, fast)
     rows = []
     for m, p in policies.items():
         step = train_times.get(m)
@@ -237,6 +215,18 @@ def measure_latency(
         if fast:
             p.disable_fast_inference()
     return rows
+
+
+def _where(size: str, device: torch.device, batch: int, fast: bool) -> dict[str, Any]:
+    """Return the columns that say how a latency row was measured."""
+    return {
+        "size": size,
+        "device": device.type,
+        "device_name": device_name(device),
+        "threads": torch.get_num_threads(),
+        "batch": batch,
+        "fast": bool(fast),
+    }
 
 
 def _inference_calls(

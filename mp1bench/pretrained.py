@@ -1,13 +1,7 @@
-"""Policies that load from their weights: `load_policy(path)` rebuilds a finished run's policy
-from its final.pt alone (no demos, experiment or profile at hand), and `evaluate_weights`
-re-evaluates it on its task (what `mp1bench eval` runs).
-
-A final.pt holds the EMA weights (the normaliser is a buffer among them), the run spec (method,
-task, seed, policy and train settings, code versions, the task's settings) and, from schema 1
-on, the shapes and the whole policy config; weights written before that are rebuilt from the
-spec (the shapes from its train settings and task settings). From schema 2 on it also holds
-its `run_id` and `method_version`; weights found through a run id or a run's folder are
-refused when they belong to another run (older weights: their spec's hash is compared)."""
+"""Policies rebuilt from their weights alone (the records' one format, `records.weights`: no
+demos, experiment or profile at hand): `load_policy(path)` for a user's own loop,
+`evaluate_weights` for `mp1bench eval`, and `reevaluate`, which records a finished run's
+inference-only variant (an NFE, a number of DDIM steps) from its final weights."""
 
 from __future__ import annotations
 
@@ -19,28 +13,12 @@ import torch
 
 from mp1bench import registry
 from mp1bench.config import RunSpec
+from mp1bench.devices import choose_device
 from mp1bench.errors import UserError
+from mp1bench.evaluate.evaluator import RunEvaluator
 from mp1bench.interface import Shapes
-from mp1bench.records.layout import RUN_ID, RunDir, check_weights_owner
-
-WEIGHTS_SCHEMA = 2
-"""Version of final.pt's layout: 1 adds `schema`, `shapes`, `policy_config` to `ema`, `spec`;
-2 adds `run_id` and `method_version`."""
-
-
-def weights_record(spec: RunSpec, policy: torch.nn.Module, pcfg: Any) -> dict[str, Any]:
-    """Return what final.pt holds for `policy`, the EMA model of run `spec`."""
-    from mp1bench.config import to_dict
-
-    return {
-        "schema": WEIGHTS_SCHEMA,
-        "run_id": spec.run_id,
-        "method_version": getattr(type(policy), "version", 1),
-        "ema": {k: v.detach().cpu() for k, v in policy.state_dict().items()},  # CPU-loadable
-        "spec": to_dict(spec),
-        "shapes": dataclasses.asdict(policy.shapes),
-        "policy_config": to_dict(pcfg),
-    }
+from mp1bench.records import Evaluation, RunRecords
+from mp1bench.records.layout import FINAL_WEIGHTS, RUN_ID, load_final
 
 
 def weights_path(where: str | Path, results: str | Path | None = None) -> Path:
@@ -48,9 +26,9 @@ def weights_path(where: str | Path, results: str | Path | None = None) -> Path:
     id under the results root. Raises UserError when there is none."""
     path = Path(where)
     if path.is_dir():
-        path = path / "final.pt"
+        path = path / FINAL_WEIGHTS
     elif not path.exists() and len(str(where)) == 12 and "/" not in str(where):
-        path = RunDir.of(str(where), results).final
+        path = RunRecords.of(str(where), results).weights_path
     if not path.is_file():
         raise UserError(
             f"no final weights at {path}: give a final.pt, a run's weights folder or the run id "
@@ -64,20 +42,9 @@ def expected_run(where: str | Path, path: Path) -> str | None:
     id, the name of the run folder holding final.pt, else None (a file anywhere else)."""
     if str(where) and RUN_ID.fullmatch(str(where)) and not Path(where).exists():
         return str(where)
-    if path.name == "final.pt" and RUN_ID.fullmatch(path.parent.name):
+    if path.name == FINAL_WEIGHTS and RUN_ID.fullmatch(path.parent.name):
         return path.parent.name
     return None
-
-
-def _load(path: Path) -> dict[str, Any]:
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserError(f"weights {path} are unreadable ({first})") from exc
-    if not isinstance(data, dict) or "ema" not in data or "spec" not in data:
-        raise UserError(f"{path} is not a run's final weights (no `ema` and `spec`)")
-    return data
 
 
 def _shapes(data: dict[str, Any], spec: RunSpec, cfg: Any) -> Shapes:
@@ -104,13 +71,10 @@ def load_run(
     weights_path), its inference-only settings changed by `runtime` (e.g. ["nfe=2"]). The
     policy is in eval mode on `device`. Raises UserError for unreadable weights or weights of
     another version of the method than the one installed."""
-    from mp1bench.profiles import configs_of, split_inference_only
+    from mp1bench.profiles import configs_of, runtime_settings, split_inference_only
 
     path = weights_path(where, results)
-    data = _load(path)
-    expected = expected_run(where, path)
-    if expected is not None:
-        check_weights_owner(data, expected, path)
+    data = load_final(path, expected_run(where, path))
     spec = RunSpec(**data["spec"])
     cls = registry.get_policy_class(spec.method)
     made = dict(spec.versions).get("method", data.get("method_version"))
@@ -119,11 +83,11 @@ def load_run(
             f"{path} holds {spec.method} version {made}; the installed {spec.method} is "
             f"version {cls.version}, whose numbers differ"
         )
-    changes_training, _ = split_inference_only(list(runtime or []), cls)
+    changes_training, _ = split_inference_only(list(runtime or []), cls, trained=True)
     if changes_training:
         raise UserError(
-            f"{changes_training[0]!r} changes training; a trained run takes only inference-only "
-            "settings (nfe, ddim_steps, device, inference_path, eval_video)"
+            f"{changes_training[0]!r} changes training; a trained run takes only runtime "
+            f"settings ({', '.join(runtime_settings(cls))})"
         )
     pcfg, cfg = configs_of(spec, runtime)
     policy = cls(pcfg, _shapes(data, spec, cfg))
@@ -149,24 +113,53 @@ def load_policy(where: str | Path, device: str | torch.device = "cpu", **setting
 def evaluate_weights(
     where: str | Path,
     runtime: list[str] | None = None,
-    episodes: int | None = None,
+    episodes: int | range | None = None,
     results: str | Path | None = None,
     out: str | Path | None = None,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """Return the evaluation record of a finished run's weights on its task: the run's own
-    episodes (or the first `episodes` of its evaluation seeds), under `runtime` settings;
-    videos (eval_video=K) go under `out`. Nothing else is written."""
-    from mp1bench.evaluate.evaluator import RunEvaluator
-    from mp1bench.train.steps import choose_device
-
+    """Return the evaluation record of a finished run's weights on its task, read from the
+    weights alone: the run's own episodes, the first `episodes` of them (an int), or the
+    episode indices `episodes` (a range: other ranges draw other, still odd, env seeds),
+    under `runtime` settings; videos (eval_video=K) go under `out`. Nothing else is written."""
     policy, spec, cfg = load_run(where, runtime, results)
+    if cfg.num_threads > 0:
+        torch.set_num_threads(cfg.num_threads)
     device = choose_device(cfg.device)
     policy.to(device)
-    if episodes is not None:
+    if isinstance(episodes, int):
         if episodes < 1:
             raise UserError(f"--episodes {episodes} must be at least 1")
         cfg = dataclasses.replace(cfg, eval_episodes=episodes)
-    records = Path(out) if out is not None else RunDir.of(spec.run_id, results).path
+    records = Path(out) if out is not None else RunRecords.of(spec.run_id, results).path
     evaluator = RunEvaluator(spec, cfg, device, records, progress)
-    return {"run_id": spec.run_id, **evaluator.evaluate(policy)}
+    seeds = evaluator.seeds(episodes) if isinstance(episodes, range) else None
+    return {"run_id": spec.run_id, **evaluator.evaluate(policy, seeds=seeds)}
+
+
+def reevaluate(
+    spec: RunSpec,
+    name: str,
+    runtime: list[str],
+    results: str | Path | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Record inference-only variant `name` (its settings `runtime`, e.g. ["nfe=2"]) of the
+    finished run `spec`: its final weights evaluated on the run's own episodes, appended to
+    the run's variant records; an existing record (a run evaluates its experiments' variants
+    when it finishes training) is returned instead. No demos are read. Raises UserError when
+    the run has not finished or its weights are not on this machine."""
+    records = RunRecords.of(spec.run_id, results)
+    done = records.variant(name)
+    if done is not None:
+        return done.record()
+    if not records.done:
+        raise UserError(f"run {spec.run_id} has not finished; train it first")
+    if not records.has_weights():
+        raise UserError(
+            f"run {spec.run_id} finished elsewhere: its weights {records.weights_path} are not here"
+        )
+    rec = evaluate_weights(spec.run_id, runtime, results=results, progress=progress)
+    epochs = int(spec.train["epochs"])
+    records.append_variant(name, Evaluation.of(rec, name=name, epoch=epochs))
+    return records.variant(name).record()  # type: ignore[union-attr]

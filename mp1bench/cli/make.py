@@ -32,46 +32,41 @@ def _cmd_import_minari(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from mp1bench.profiles import configs_of, resolve, split_inference_only
-    from mp1bench.records.layout import RunDir
-    from mp1bench.records.lock import RunBusy, run_lock
+    from mp1bench.profiles import configs_of, resolve, runtime_items, split_inference_only
+    from mp1bench.records import RunRecords
     from mp1bench.registry import get_policy_class
-    from mp1bench.runner import runtime_variants
-    from mp1bench.train import NonFiniteLoss, Preempted, train
-    from mp1bench.train.steps import training_device
+    from mp1bench.runner import Job
+    from mp1bench.runner.run import run_one
+    from mp1bench.train import NonFiniteLoss
 
     overrides, runtime = split_inference_only(args.overrides, get_policy_class(args.method))
     runtime = [*runtime, *args.runtime]
-    spec, _, _, prof = resolve(args.method, args.task, seed(args.seed), args.profile, overrides)
-    cfg = configs_of(spec, runtime)[1]  # runtime values are checked before anything is written
-    training_device(spec, cfg.device)  # a full-scale run on a CPU only when asked
-    run = RunDir.of(spec.run_id, args.results)
-    print(f"run {spec.run_id}: {run.path}", flush=True)
+    spec, _, train, prof = resolve(args.method, args.task, seed(args.seed), args.profile, overrides)
+    configs_of(spec, runtime)  # runtime values are checked before anything is written
+    records = RunRecords.of(spec.run_id, args.results)
+    print(f"run {spec.run_id}: {records.path}", flush=True)
     if runtime:
         print(f"runtime settings (not part of the run id): {' '.join(runtime)}", flush=True)
-    try:
-        with run_lock(run.weights):  # the lock a sweep takes: one writer per run folder
-            variants = runtime_variants(spec)  # the grids' inference-only cells of this run
-            summary = train(
-                spec, results=args.results, data=args.data, runtime=runtime, variants=variants
-            )
-    except RunBusy as exc:
-        raise UserError(f"run {spec.run_id} is being trained by another process ({exc})") from exc
-    except NonFiniteLoss as exc:
-        print(f"mp1bench: run failed: {exc} (see {run.error})", file=sys.stderr)
-        return 1
-    except Preempted as exc:
-        print(f"mp1bench: stopped: {exc}; run the same command again to resume", file=sys.stderr)
-        return 3
-    except (UserError, OSError):
-        raise  # bad input, a full disk: one line from main, exit 2
-    except Exception as exc:  # a method's own bug (a plugin's compute_loss raising, ...)
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        print(
-            f"mp1bench: run failed: {type(exc).__name__}: {first} (traceback in {run.error})",
-            file=sys.stderr,
-        )
-        return 1
+    job = Job(spec, group="train", variant="default", settings=runtime_items(train))
+    outcome = run_one(job, args.results, args.data, runtime, progress=True, record_refusals=False)
+    if outcome.status == "busy":
+        raise UserError(f"run {spec.run_id} is being trained by another process ({outcome.error})")
+    if outcome.status == "refused":
+        raise outcome.cause  # type: ignore[misc]  # bad input, a full disk: one line, exit 2
+    if outcome.status == "preempted":
+        print(f"mp1bench: stopped: {outcome.error}; run the same command again to resume",
+              file=sys.stderr)  # fmt: skip
+        return outcome.exit_code
+    if outcome.status == "failed":  # a non-finite loss, a method's own bug (a plugin's loss)
+        exc = outcome.cause
+        if isinstance(exc, NonFiniteLoss):
+            said = f"{exc} (see {records.error_path})"
+        else:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            said = f"{type(exc).__name__}: {first} (traceback in {records.error_path})"
+        print(f"mp1bench: run failed: {said}", file=sys.stderr)
+        return outcome.exit_code
+    summary = outcome.summary or {}
     rates = ", ".join(
         f"{e}:{r:.2f}" for e, r in zip(summary["eval_epochs"], summary["success_rates"])
     )

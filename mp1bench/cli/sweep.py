@@ -41,31 +41,15 @@ def _expansion(args: argparse.Namespace):
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from mp1bench.records.layout import results_root
-    from mp1bench.runner import executors, experiment_names, slurm
+    from mp1bench.devices import training_device
+    from mp1bench.runner import experiment_names
     from mp1bench.runner.status import pending, split_in_run
-    from mp1bench.train.steps import training_device
 
     _check_gpus(args)
     exp = _expansion(args)
     built_in = exp.jobs if args.experiment in experiment_names() else None
     todo, in_run = split_in_run(pending(exp.jobs, args.results), args.results, built_in)
-    n_var = sum(bool(j.runtime) for j in exp.jobs)
-    n_todo_var = sum(bool(j.runtime) for j in todo)
-    what = f"{len(exp.jobs) - n_var} runs" + (
-        f" and {n_var} inference-only variants" if n_var else ""
-    )
-    left = f"{len(todo) - n_todo_var} runs and {n_todo_var} variants" if n_var else f"{len(todo)}"
-    done = len(exp.jobs) - len(todo) - len(in_run)
-    print(
-        f"{exp.name} [{exp.profile} profile]: {what}, {done} "
-        f"done or running, {left} to run with the {args.executor} executor"
-    )
-    if in_run:
-        print(
-            f"{len(in_run)} variants are evaluated by their runs right after training: "
-            "not submitted as jobs of their own"
-        )
+    _say_plan(exp, todo, in_run, args.executor)
     opts = _slurm_options(args, todo) if args.executor in ("slurm", "submitit-local") else None
     if args.dry_run:
         from mp1bench.runner.cost import describe
@@ -80,18 +64,51 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for job in {(j.spec.profile, j.spec.train.get("precision")): j for j in todo}.values():
             training_device(job.spec, args.device)
     if opts is not None:
-        folder = results_root(args.results) / "slurm" / exp.name
-        cluster = "slurm" if args.executor == "slurm" else "local"
-        handles = slurm.submit_slurm(
-            todo, args.results, args.data, folder, opts, cluster, args.device
+        return _submit(exp, todo, opts, args)
+    return _run_here(exp, todo, args)
+
+
+def _say_plan(exp: Any, todo: list[Any], in_run: list[Any], executor: str) -> None:
+    """Print what the sweep holds, what is done or running and what is left to run."""
+    n_var = sum(bool(j.runtime) for j in exp.jobs)
+    n_todo_var = sum(bool(j.runtime) for j in todo)
+    what = f"{len(exp.jobs) - n_var} runs" + (
+        f" and {n_var} inference-only variants" if n_var else ""
+    )
+    left = f"{len(todo) - n_todo_var} runs and {n_todo_var} variants" if n_var else f"{len(todo)}"
+    done = len(exp.jobs) - len(todo) - len(in_run)
+    print(
+        f"{exp.name} [{exp.profile} profile]: {what}, {done} "
+        f"done or running, {left} to run with the {executor} executor"
+    )
+    if in_run:
+        print(
+            f"{len(in_run)} variants are evaluated by their runs right after training: "
+            "not submitted as jobs of their own"
         )
-        ids = sorted({str(h.job_id).split("_")[0] for h in handles})
-        print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
-        if args.wait or cluster == "local":
-            outcomes = [_result(h) for h in handles]
-            _print_status(exp, args.results)
-            return 1 if any(o["status"] == "failed" for o in outcomes) else 0
-        return 0
+
+
+def _submit(exp: Any, todo: list[Any], opts: Any, args: argparse.Namespace) -> int:
+    """Submit `todo` through submitit (Slurm, or its local cluster); wait when asked."""
+    from mp1bench.records.layout import results_root
+    from mp1bench.runner import slurm
+
+    folder = results_root(args.results) / "slurm" / exp.name
+    cluster = "slurm" if args.executor == "slurm" else "local"
+    handles = slurm.submit_slurm(todo, args.results, args.data, folder, opts, cluster, args.device)
+    ids = sorted({str(h.job_id).split("_")[0] for h in handles})
+    print(f"submitted {len(handles)} jobs ({cluster}: {', '.join(ids)}); logs in {folder}")
+    if args.wait or cluster == "local":
+        outcomes = [_result(h) for h in handles]
+        _print_status(exp, args.results)
+        return 1 if any(o["status"] == "failed" for o in outcomes) else 0
+    return 0
+
+
+def _run_here(exp: Any, todo: list[Any], args: argparse.Namespace) -> int:
+    """Run `todo` on this machine (debug: in this process, raising the first error)."""
+    from mp1bench.runner import executors
+
     if args.executor == "debug":
         outcomes = executors.run_debug(todo, args.results, args.data, args.device)
     else:
@@ -229,53 +246,53 @@ def add_sweep_and_status(sub: Any) -> None:
         p.add_argument("--profile", help="override the experiment's profile")
         add_roots(p)
         p.set_defaults(func=func)
-        if name == "status":
-            continue
-        p.add_argument(
-            "--executor",
-            choices=["local", "debug", "slurm", "submitit-local"],
-            default="local",
-            help="where runs go: this machine (local), in-process raising errors (debug), "
-            "Slurm job arrays, or submitit's local executor",
-        )
-        p.add_argument(
-            "--jobs", type=at_least_one, default=1, help="local: parallel processes (>= 1)"
-        )
-        p.add_argument("--dry-run", action="store_true", help="print what would run")
-        p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
-        p.add_argument("--partition", help="slurm: partition (default: the cluster's)")
-        p.add_argument(
-            "--time",
-            type=int,
-            default=None,
-            help="slurm: minutes per job (default: the cost model's, with margin; else 600)",
-        )
-        p.add_argument(
-            "--gpus",
-            type=int,
-            default=None,
-            help="slurm: GPUs per run (default: 1 at a full-scale profile, paper or released)",
-        )
-        p.add_argument(
-            "--device",
-            choices=["auto", "cpu", "cuda"],
-            default="auto",
-            help="train.device of every run (cpu lets a full-scale profile train on CPUs)",
-        )
-        p.add_argument(
-            "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
-        )
-        p.add_argument(
-            "--mem-gb", type=float, default=None, help="slurm: memory per run (default 4 per CPU)"
-        )
-        p.add_argument(
-            "--array-parallelism", type=int, default=64, help="slurm: array tasks at once"
-        )
-        p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
-        p.add_argument(
-            "--slurm-extra",
-            action="append",
-            default=[],
-            metavar="key=value",
-            help="slurm: any other sbatch option (repeatable)",
-        )
+        if name == "sweep":
+            _add_sweep_options(p)
+
+
+def _add_sweep_options(p: Any) -> None:
+    """Add the options of `sweep` alone: the executor, a dry run, and the Slurm requests."""
+    p.add_argument(
+        "--executor",
+        choices=["local", "debug", "slurm", "submitit-local"],
+        default="local",
+        help="where runs go: this machine (local), in-process raising errors (debug), "
+        "Slurm job arrays, or submitit's local executor",
+    )
+    p.add_argument("--jobs", type=at_least_one, default=1, help="local: parallel processes (>= 1)")
+    p.add_argument("--dry-run", action="store_true", help="print what would run")
+    p.add_argument("--wait", action="store_true", help="slurm: wait for the jobs")
+    p.add_argument("--partition", help="slurm: partition (default: the cluster's)")
+    p.add_argument(
+        "--time",
+        type=int,
+        default=None,
+        help="slurm: minutes per job (default: the cost model's, with margin; else 600)",
+    )
+    p.add_argument(
+        "--gpus",
+        type=int,
+        default=None,
+        help="slurm: GPUs per run (default: 1 at a full-scale profile, paper or released)",
+    )
+    p.add_argument(
+        "--device",
+        choices=["auto", "cpu", "cuda"],
+        default="auto",
+        help="train.device of every run (cpu lets a full-scale profile train on CPUs)",
+    )
+    p.add_argument(
+        "--cpus", type=int, default=None, help="slurm: CPUs per run (default: the profile's)"
+    )
+    p.add_argument(
+        "--mem-gb", type=float, default=None, help="slurm: memory per run (default 4 per CPU)"
+    )
+    p.add_argument("--array-parallelism", type=int, default=64, help="slurm: array tasks at once")
+    p.add_argument("--signal-delay", type=int, default=90, help="slurm: seconds of warning")
+    p.add_argument(
+        "--slurm-extra",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="slurm: any other sbatch option (repeatable)",
+    )

@@ -1,11 +1,7 @@
 """Expert demonstrations: roll out a suite's expert, keep successful episodes, store them.
 
-Seed scheme. A demo set with base seed `seed` tries env seeds
-`demo_seed(seed, a) = 2 * (seed * ATTEMPTS_PER_SEED + a)` for attempts a = 0, 1, 2, ... (at
-most 3n + 10 attempts); evaluation episode e of a run with seed s uses
-`eval_seed(s, e) = 2 * (s * ATTEMPTS_PER_SEED + e) + 1`. Demo seeds are even and evaluation
-seeds odd, so they never collide, whatever the two base seeds are; different base seeds give
-disjoint demo ranges. The seeds of kept episodes are stored in the store's attributes.
+The seed scheme (demo seeds even, evaluation seeds odd) and the store paths are
+`data.seeds`.
 """
 
 from __future__ import annotations
@@ -22,6 +18,12 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from mp1bench.data.reuse import Episodes, sibling_episodes
+from mp1bench.data.seeds import ATTEMPTS_PER_SEED as ATTEMPTS_PER_SEED  # re-exported
+from mp1bench.data.seeds import data_root as data_root
+from mp1bench.data.seeds import demo_path as demo_path
+from mp1bench.data.seeds import demo_seed as demo_seed
+from mp1bench.data.seeds import eval_seed as eval_seed
 from mp1bench.data.store import check_store, read_store, remove_stale_temporaries, write_store
 from mp1bench.errors import UserError
 from mp1bench.registry import find_task
@@ -30,38 +32,8 @@ log = logging.getLogger(__name__)
 
 GENERATOR_VERSION = 2  # bump when demo generation changes what it writes
 # 2: stores carry the suite version and the task settings, checked whenever a store is opened
-ATTEMPTS_PER_SEED = 100_000
 MIN_SUCCESS_STEPS = 5  # an episode is kept if info["success"] holds on at least this many steps
 # ... and, for tasks whose success_rule is "final", only if it also holds on the last step
-
-
-def demo_seed(seed: int, attempt: int) -> int:
-    """Return the env seed of demo attempt `attempt` of base seed `seed` (always even)."""
-    if not 0 <= attempt < ATTEMPTS_PER_SEED or seed < 0:
-        raise UserError(f"demo seed needs seed >= 0 and 0 <= attempt < {ATTEMPTS_PER_SEED}")
-    return 2 * (seed * ATTEMPTS_PER_SEED + attempt)
-
-
-def eval_seed(seed: int, episode: int) -> int:
-    """Return the env seed of evaluation episode `episode` of run seed `seed` (always odd, so
-    never a demo seed)."""
-    if not 0 <= episode < ATTEMPTS_PER_SEED or seed < 0:
-        raise UserError(f"eval seed needs seed >= 0 and 0 <= episode < {ATTEMPTS_PER_SEED}")
-    return 2 * (seed * ATTEMPTS_PER_SEED + episode) + 1
-
-
-def data_root(root: str | Path | None = None) -> Path:
-    """Return the demo root: `root`, else $MP1BENCH_DATA, else the project's data/."""
-    from mp1bench.project import default_root
-
-    return default_root("data", "MP1BENCH_DATA", root)
-
-
-def demo_path(
-    suite: str, task: str, n: int, points: int, seed: int, root: str | Path | None = None
-) -> Path:
-    """Return <root>/<suite>/<task>/n{n}_p{points}_s{seed}.zarr."""
-    return data_root(root) / suite / task / f"n{n}_p{points}_s{seed}.zarr"
 
 
 def _versions() -> dict[str, str]:
@@ -250,7 +222,9 @@ def _generate_locked(
             raise UserError(f"demo store {path} is stale ({reason}); import it again")
         log.warning("demo store %s is stale (%s); regenerating it", path, reason)
         _remove_store(path)
-    start = _from_sibling(suite, info, path, n, points, seed)
+    start = sibling_episodes(
+        path, n, seed, lambda other, m, store: _reusable(suite, info, other, m, points, store)
+    )
     episodes, kept, steps, tried = _expert_episodes(
         suite, info, task, n, points, seed, progress, stop, start
     )
@@ -269,54 +243,6 @@ def _generate_locked(
         "seed_scheme": "demo seeds 2*(seed*100000+attempt) (even); eval seeds odd",
     }
     return write_store(path, episodes, attrs)
-
-
-Episodes = tuple[list[dict[str, np.ndarray]], list[int], list[int], list[int]]
-
-
-def _from_sibling(
-    suite: Any, info: Any, path: Path, n: int, points: int, seed: int
-) -> Episodes | None:
-    """Return the attempts of the n-demo set that a store of the same task, points and seed
-    but another count already holds (kept episodes, their seeds, success steps, seeds tried),
-    or None when there is no such store of this generator's.
-
-    A demo episode depends only on its env seed (each attempt starts from
-    `env.reset(seed=...)`, the planner seeded from it), and attempts run in a fixed order, so
-    the first k kept episodes of an m-demo set are the k-demo set for any k <= m: a larger
-    store gives the whole set (when its n-th keep came within the 3n + 10 attempts the n-demo
-    set may make), a smaller one its start, and generation goes on from the next attempt.
-    The store written is then the one generating from scratch writes (same digest)."""
-    best: tuple[int, Path] | None = None
-    for other in path.parent.glob(f"n*_{path.name.split('_', 1)[1]}"):
-        head = other.name.split("_", 1)[0][1:]
-        if other == path or not head.isdigit() or int(head) == n:
-            continue
-        m = int(head)
-        better = best is None or (m > n and (best[0] < n or m < best[0])) or (best[0] < m < n)
-        best = (m, other) if better else best
-    if best is None:
-        return None
-    m, other = best
-    try:
-        store = read_store(other)
-        if _reusable(suite, info, other, m, points, store) is not None:  # stale: not today's
-            return None
-        attrs = store.attrs
-        kept, steps, tried = attrs["seeds"], attrs["success_steps"], attrs["attempted_seeds"]
-    except (UserError, OSError, KeyError, ValueError):  # unreadable or not ours: generate
-        return None
-    if attrs.get("generator") != "mp1bench.data.demos" or attrs.get("base_seed") != seed:
-        return None
-    if tried != [demo_seed(seed, a) for a in range(len(tried))] or len(kept) != m:
-        return None
-    k = min(n, m)
-    through = tried.index(kept[k - 1]) + 1  # attempts up to the k-th keep
-    if k == n and through > 3 * n + 10:  # generating n would have given up first
-        return None
-    episodes = [{key: np.array(v) for key, v in store.episode(i).items()} for i in range(k)]
-    log.info("demos %s: the first %d episodes from %s", path.name, k, other.name)
-    return episodes, list(kept[:k]), list(steps[:k]), list(tried[: through if k == n else None])
 
 
 def _expert_episodes(

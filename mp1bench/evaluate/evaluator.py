@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from mp1bench import registry
-from mp1bench.config import RunSpec, TrainConfig, to_dict
+from mp1bench.config import RunSpec, TrainConfig, settings_of, to_dict
 from mp1bench.data.demos import eval_seed
 from mp1bench.errors import UserError
 from mp1bench.evaluate.rollout import rollout
@@ -145,18 +145,10 @@ def close_envs(envs: list[Any]) -> None:
         env.close()
 
 
-NOT_IN_NUMBERS = (
-    "num_threads",
-    "device",
-    "inference_path",
-    "logger",
-    "eval_video",
-    "eval_workers",
-    "ckpt_every_min",
-)
+NOT_IN_NUMBERS = settings_of(TrainConfig, "inference_only", "pace_only")
 """TrainConfig fields that change where, how fast or with what side output a run goes, never
-its recorded numbers: variant reuse ignores them (a Slurm run carries num_threads and device
-that a variant's settings, rebuilt from the spec, lack)."""
+its recorded numbers (`config.settings_of`): variant reuse ignores them (a Slurm run carries
+num_threads and device that a variant's settings, rebuilt from the spec, lack)."""
 
 
 def numbers_settings(pcfg: Any, cfg: TrainConfig) -> tuple[dict[str, Any], dict[str, Any]]:

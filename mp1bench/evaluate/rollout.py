@@ -3,7 +3,6 @@ rules, early stop, and honest (batch-1, synchronised) latency."""
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -14,6 +13,8 @@ import torch
 from tqdm.auto import tqdm
 
 from mp1bench.errors import UserError
+from mp1bench.evaluate.timing import time_calls as time_calls  # re-exported
+from mp1bench.evaluate.timing import timed as _timed
 from mp1bench.evaluate.workers import StepOutcome, step_chunk
 from mp1bench.video import EpisodeVideo
 
@@ -61,11 +62,6 @@ class EvalResult:
                 float(np.median(self.infer_ms_batch)) if self.infer_ms_batch else None
             ),
         }
-
-
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
 
 
 def stack_history(history: Sequence[dict[str, np.ndarray]], device: torch.device) -> dict:
@@ -221,14 +217,6 @@ def check_actions(actions: Any, batch: int, action_dim: int | None = None) -> np
     return out
 
 
-def _timed(fn: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
-    _sync(device)
-    start = time.perf_counter()
-    out = fn()
-    _sync(device)
-    return out, (time.perf_counter() - start) * 1e3
-
-
 def _plan(
     ep: _Episode, n_obs_steps: int, success_rule: str, early_stop: bool, max_steps: int | None
 ) -> tuple[int, bool, int]:
@@ -293,18 +281,3 @@ def expert_actor(env: Any, expert: Callable) -> ActFn:
         return torch.as_tensor(np.asarray(expert(env, None), dtype=np.float32))[None, None]
 
     return act
-
-
-def time_calls(fn: Callable[[], Any], device: torch.device, warmup: int, reps: int) -> np.ndarray:
-    """Return `reps` wall times (ms) of `fn()` after `warmup` untimed calls, synchronised."""
-    for _ in range(warmup):
-        fn()
-    _sync(device)
-    out = np.empty(reps)
-    for i in range(reps):
-        _sync(device)
-        start = time.perf_counter()
-        fn()
-        _sync(device)
-        out[i] = (time.perf_counter() - start) * 1e3
-    return out

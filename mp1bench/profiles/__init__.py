@@ -20,6 +20,7 @@ from mp1bench.config import (
     load_named_toml,
     make_spec,
     parse_overrides,
+    settings_of,
 )
 from mp1bench.errors import UserError
 
@@ -110,58 +111,90 @@ def check_profile(name: str, data: dict[str, Any]) -> None:
         check_keys(where, section.get("train", {}), train_keys)
 
 
+def _scope_of(key: str, train_keys: set[str], policy_cls: type) -> tuple[str, str]:
+    """Return ("train" | "policy", bare key) of override key `train.k`, `policy.k` or bare
+    `k` (a bare key goes where it is a field). Raises UserError for a key in neither."""
+    policy_keys = {f.name for f in dataclasses.fields(policy_cls.config_class)}
+    scope, _, bare = key.partition(".")
+    if scope == "train" and bare:
+        if bare not in train_keys:
+            raise UserError(did_you_mean("train setting", bare, train_keys))
+        return "train", bare
+    if scope == "policy" and bare:
+        if bare not in policy_keys:
+            raise UserError(did_you_mean(f"{policy_cls.name} setting", bare, policy_keys))
+        return "policy", bare
+    if key in train_keys:
+        return "train", key
+    if key in policy_keys:
+        return "policy", key
+    kind = f"key (neither a train nor a {policy_cls.name} setting)"
+    raise UserError(did_you_mean(kind, key, train_keys | policy_keys))
+
+
 def split_overrides(items: list[str], policy_cls: type) -> tuple[list[str], list[str]]:
     """Return (train, policy) overrides from `train.k=v`, `policy.k=v` or bare `k=v` items
     (a bare key goes where it is a field). Raises UserError for a key that is in neither."""
     train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
-    policy_keys = {f.name for f in dataclasses.fields(policy_cls.config_class)}
-    train, policy = [], []
+    out: dict[str, list[str]] = {"train": [], "policy": []}
     for key, value in parse_overrides(items):
-        scope, _, bare = key.partition(".")
-        if scope == "train" and bare:
-            if bare not in train_keys:
-                raise UserError(did_you_mean("train setting", bare, train_keys))
-            train.append(f"{bare}={value}")
-        elif scope == "policy" and bare:
-            if bare not in policy_keys:
-                raise UserError(did_you_mean(f"{policy_cls.name} setting", bare, policy_keys))
-            policy.append(f"{bare}={value}")
-        elif key in train_keys:
-            train.append(f"{key}={value}")
-        elif key in policy_keys:
-            policy.append(f"{key}={value}")
-        else:
-            kind = f"key (neither a train nor a {policy_cls.name} setting)"
-            raise UserError(did_you_mean(kind, key, train_keys | policy_keys))
-    return train, policy
+        scope, bare = _scope_of(key, train_keys, policy_cls)
+        out[scope].append(f"{bare}={value}")
+    return out["train"], out["policy"]
 
 
-def split_inference_only(items: list[str], policy_cls: type) -> tuple[list[str], list[str]]:
-    """Return (training, inference-only) items of `items`: a key whose field is marked
-    INFERENCE_ONLY (device, inference_path, nfe, ddim_steps) is a runtime setting, not part of
-    the run's spec. Raises UserError for an unknown key."""
+def split_values(values: Mapping[str, Any], policy_cls: type) -> tuple[dict, dict]:
+    """Return (train, policy) settings {bare key: typed value} of `values` (keys as in
+    `split_overrides`): an experiment file's values, handed on typed, never as strings."""
+    train_keys = {f.name for f in dataclasses.fields(TrainConfig)}
+    out: dict[str, dict[str, Any]] = {"train": {}, "policy": {}}
+    for key, value in values.items():
+        scope, bare = _scope_of(key, train_keys, policy_cls)
+        out[scope][bare] = value
+    return out["train"], out["policy"]
+
+
+def split_inference_only(
+    items: list[str], policy_cls: type, trained: bool = False
+) -> tuple[list[str], list[str]]:
+    """Return (training, runtime) items of `items`: a key whose field is marked INFERENCE_ONLY
+    (device, inference_path, nfe, ddim_steps, ...) is a runtime setting, not part of the
+    run's spec; for a `trained` run's re-evaluation so is one marked PACE_ONLY (num_threads).
+    Raises UserError for an unknown key."""
+    roles = ("inference_only", "pace_only") if trained else ("inference_only",)
     train_items, policy_items = split_overrides(items, policy_cls)
     spec, runtime = [], []
     for scope, scoped, config in (
         ("train", train_items, TrainConfig),
         ("policy", policy_items, policy_cls.config_class),
     ):
-        fields = {f.name: f for f in dataclasses.fields(config)}
+        free = set(settings_of(config, *roles))
         for item in scoped:  # the scope is kept: `policy.x` never becomes `train.x`
-            key = item.partition("=")[0]
-            inference = fields[key].metadata.get("inference_only")
-            (runtime if inference else spec).append(f"{scope}.{item}")
+            (runtime if item.partition("=")[0] in free else spec).append(f"{scope}.{item}")
     return spec, runtime
 
 
+def runtime_settings(policy_cls: type) -> list[str]:
+    """Return the settings a trained run of `policy_cls` may be re-evaluated under."""
+    return [
+        *settings_of(policy_cls.config_class, "inference_only"),
+        *settings_of(TrainConfig, "inference_only", "pace_only"),
+    ]
+
+
 def resolve(
-    method: str, task: str, seed: int, profile: str, overrides: list[str] | None = None
+    method: str,
+    task: str,
+    seed: int,
+    profile: str,
+    overrides: list[str] | Mapping[str, Any] | None = None,
 ) -> tuple[RunSpec, Any, TrainConfig, Profile]:
     """Return (spec, policy config, train config, profile) for one run.
 
     Precedence: config defaults < the method's `train_defaults` < profile < profile's suite
-    section < command-line overrides. The spec carries the method's, the suite's and the
-    training code's versions and the task's settings (`TaskInfo.settings`).
+    section < `overrides` (`key=value` strings, or a mapping of typed values). The spec
+    carries the method's, the suite's and the training code's versions and the task's
+    settings (`TaskInfo.settings`).
     Raises UserError for an unknown method, task, profile, key or value.
     """
     cls = registry.get_policy_class(method)
@@ -170,7 +203,10 @@ def resolve(
         raise UserError(f"seed must be an integer >= 0, got {seed!r}")
     task = info.name  # an alias (a suite's short name) names the canonical task
     pcfg, train, prof = _profile_configs(method, suite.name, profile)
-    train_items, policy_items = split_overrides(list(overrides or []), cls)
+    if isinstance(overrides, Mapping):  # typed values (an experiment file's)
+        train_items, policy_items = split_values(overrides, cls)
+    else:  # `key=value` strings (a command line's)
+        train_items, policy_items = split_overrides(list(overrides or []), cls)
     train = apply_overrides(train, train_items, what="train")
     pcfg = apply_overrides(pcfg, policy_items, what=f"policy {method}")
     versions = {
@@ -219,27 +255,25 @@ def policy_config(
 
 
 def configs_of(spec: RunSpec, runtime: list[str] | None = None) -> tuple[Any, TrainConfig]:
-    """Return (policy config, train config) rebuilt from a spec; `runtime` holds inference-only
-    overrides (e.g. `device=cuda`, `nfe=2`) that are not part of the spec."""
+    """Return (policy config, train config) rebuilt from a stored spec alone (no profile file
+    is read: a spec is self-contained); `runtime` holds runtime overrides (e.g. `device=cuda`,
+    `nfe=2`, a profile's `eval_workers` as `runtime_items` gives them) that are not part of
+    the spec."""
     cls = registry.get_policy_class(spec.method)
     train_rt, policy_rt = split_overrides(list(runtime or []), cls)
     pcfg = apply_overrides(cls.config_class(), dict(spec.policy), what=f"policy {spec.method}")
     tcfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
-    tcfg = apply_overrides(tcfg, profile_runtime(spec.profile, spec.task), what="profile")
     return apply_overrides(pcfg, policy_rt), apply_overrides(tcfg, train_rt)
 
 
-def profile_runtime(profile: str, task: str) -> dict[str, Any]:
-    """Return the profile's inference-only train settings (where and how a run goes, e.g.
-    `eval_workers`, `ckpt_every_min`): not in the spec, so `configs_of` applies them from the
-    profile; {} for a profile file that is gone."""
-    inference_only = {
-        f.name for f in dataclasses.fields(TrainConfig) if f.metadata.get("inference_only")
-    }
-    try:
-        prof = load_profile(profile)
-        suite = registry.find_task(task)[0].name
-    except UserError:
-        return {}
-    train = {**prof.train, **prof.suite.get(suite, {}).get("train", {})}
-    return {k: v for k, v in train.items() if k in inference_only}
+def runtime_items(train: TrainConfig) -> tuple[str, ...]:
+    """Return the runtime (inference-only) train settings of a resolved config that differ
+    from the defaults, as `train.k=v` items: where and how fast its run goes (a profile's
+    `eval_workers`, `ckpt_every_min`). Not in the spec, they are resolved with it and handed
+    to the run beside it (a grid's `Job.settings`)."""
+    default = TrainConfig()
+    return tuple(
+        f"train.{k}={getattr(train, k)}"
+        for k in settings_of(TrainConfig, "inference_only")
+        if getattr(train, k) != getattr(default, k)
+    )

@@ -1,7 +1,8 @@
-"""Where a run's files live. Its records (spec.json, evals.jsonl, evals/<variant>.jsonl,
-summary.json, error.json, where.jsonl, train_log.jsonl) live in <root>/records/<run_id>/, a
-folder meant to be committed; its weights (ckpt.pt, final.pt), lock and logger files in
-<root>/runs/<run_id>/, which is not. Every write goes through `mp1bench.files` (atomic)."""
+"""Where a run's files live, known only to the records layer. Its records (spec.json,
+evals.jsonl, evals/<variant>.jsonl, summary.json, error.json, where.jsonl, train_log.jsonl)
+live in <root>/records/<run_id>/, a folder meant to be committed; its weights (ckpt.pt,
+final.pt), lock and logger files in <root>/runs/<run_id>/, which is not. Every write goes
+through `mp1bench.files` (atomic)."""
 
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ from typing import Any
 import torch
 
 from mp1bench.errors import UserError
-from mp1bench.files import read_jsonl
 from mp1bench.project import default_root
+from mp1bench.records import weights
 
 
 def results_root(root: str | Path | None = None) -> Path:
@@ -40,36 +41,8 @@ RUN_ID = re.compile(r"[0-9a-f]{12}")
 """What a run id looks like: the first 12 hex digits of its spec's sha256."""
 
 
-def weights_owner(data: dict[str, Any]) -> str | None:
-    """Return the run id that final weights `data` belong to: their `run_id` (written from
-    weights schema 2 on), else their spec's hash; None when they hold neither."""
-    owner = data.get("run_id")
-    if isinstance(owner, str):
-        return owner
-    if not isinstance(data.get("spec"), dict):
-        return None
-    from mp1bench.config import RunSpec
-
-    try:
-        return RunSpec(**data["spec"]).run_id
-    except (TypeError, ValueError):  # a spec of unknown fields: nothing to compare
-        return None
-
-
-def check_weights_owner(data: dict[str, Any], run_id: str, path: Path) -> None:
-    """Raise UserError (one line) when the final weights `data` read from `path` belong to a
-    run other than `run_id` (weights copied from another seed, method or task)."""
-    owner = weights_owner(data)
-    if owner is None or owner == run_id:
-        return
-    spec: dict[str, Any] = data["spec"] if isinstance(data.get("spec"), dict) else {}
-    what = ", ".join(f"{k} {spec[k]}" for k in ("method", "task", "seed") if k in spec)
-    raise UserError(
-        f"{path} holds run {owner}'s weights{f' ({what})' if what else ''}, not run "
-        f"{run_id}'s; move them away"
-    )
-
-
+FINAL_WEIGHTS = "final.pt"
+"""The final weights' file name in a run's weights folder (a user may point at either)."""
 RECORDS = "records"  # <root>/records/<run_id>/: what a report needs; committed
 WEIGHTS = "runs"  # <root>/runs/<run_id>/: checkpoints, final weights, lock, logger files
 
@@ -95,22 +68,12 @@ class RunDir:
     where = property(lambda self: self.path / "where.jsonl")
     extra_evals = property(lambda self: self.path / "evals")
     ckpt = property(lambda self: self.weights / "ckpt.pt")
-    final = property(lambda self: self.weights / "final.pt")
+    final = property(lambda self: self.weights / FINAL_WEIGHTS)
 
     @property
     def done(self) -> bool:
         """Return True when summary.json exists (the run finished)."""
         return self.summary.exists()
-
-    def read_evals(self) -> list[dict[str, Any]]:
-        """Return the in-training evaluation records, one per epoch (first record wins)."""
-        seen: dict[int, dict[str, Any]] = {}
-        for i, rec in enumerate(read_jsonl(self.evals)):
-            epoch = rec.get("epoch") if isinstance(rec, dict) else None
-            if not isinstance(epoch, int) or "success_rate" not in rec:
-                raise UserError(f"{self.evals} line {i + 1} is not an evaluation record")
-            seen.setdefault(epoch, rec)
-        return [seen[e] for e in sorted(seen)]
 
     def save_checkpoint(self, state: dict[str, Any]) -> None:
         """Write a checkpoint atomically."""
@@ -140,17 +103,13 @@ class RunDir:
         return self.extra_evals / f"{variant}.error.json"
 
     def load_weights(self) -> dict[str, Any]:
-        """Return final.pt (weights_only=True); raises UserError (one line) if unreadable or
-        if it holds another run's weights."""
-        try:
-            data = torch.load(self.final, map_location="cpu", weights_only=True)
-        except Exception as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise UserError(f"weights {self.final} are unreadable ({first}); delete them") from exc
-        if not isinstance(data, dict) or "ema" not in data:
-            raise UserError(f"{self.final} is not a run's final weights (no `ema`); delete it")
-        check_weights_owner(data, self.path.name, self.final)
-        return data
+        """Return final.pt (weights_only=True) after `weights.check`; raises UserError (one
+        line) if unreadable, not final weights, or another run's."""
+        return load_final(self.final, self.path.name)
+
+    def variant_file(self, variant: str) -> Path:
+        """Return the file of inference-only variant `variant`'s evaluation."""
+        return self.extra_evals / f"{variant}.jsonl"
 
     def load_checkpoint(self) -> dict[str, Any] | None:
         """Return the last checkpoint (loaded with weights_only=True), or None if absent."""
@@ -161,3 +120,14 @@ class RunDir:
         except Exception as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise UserError(f"checkpoint {self.ckpt} is unreadable ({first}); delete it") from exc
+
+
+def load_final(path: Path, run_id: str | None = None) -> dict[str, Any]:
+    """Return the final weights at `path` (weights_only=True), checked by `weights.check`
+    (of run `run_id` when given); UserError (one line) when unreadable or not final weights."""
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"weights {path} are unreadable ({first}); delete them") from exc
+    return weights.check(data, path, run_id)

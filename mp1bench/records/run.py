@@ -1,18 +1,20 @@
 """One run's records folder, read and written through one class: its stored spec, its
-evaluations, its variants' evaluations, its training log and its summary. Every record
-names its run; a folder whose spec is another run's, or a line of another run, is refused."""
+evaluations, its variants' evaluations, its training log and its summary (and, through its
+base `RunFolder`, every other file of the run). Every record names its run; a folder whose
+spec is another run's, or a line of another run, is refused."""
 
 from __future__ import annotations
 
 import json
 import logging
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from mp1bench.config import RunSpec, TrainConfig, apply_overrides, eval_epochs, to_dict
+from mp1bench.config import RunSpec, TrainConfig, eval_epochs, to_dict
 from mp1bench.errors import UserError
 from mp1bench.files import (
     append_jsonl,
@@ -22,8 +24,8 @@ from mp1bench.files import (
     write_json,
     write_jsonl,
 )
-from mp1bench.records.layout import RunDir
-from mp1bench.records.lock import is_locked
+from mp1bench.records.folder import RunFolder
+from mp1bench.records.layout import RECORDS, RunDir, results_root
 from mp1bench.records.schema import Evaluation, Summary
 
 log = logging.getLogger(__name__)
@@ -44,18 +46,9 @@ def check_name(kind: str, name: str) -> str:
 SCRATCH_IGNORE = "# the records of a throwaway (scratch) profile's run: never committed\n*\n"
 
 
-def _is_scratch(profile: str) -> bool:
-    from mp1bench.profiles import load_profile
-
-    try:
-        return load_profile(profile).scratch
-    except UserError:
-        return False
-
-
 @dataclass(frozen=True)
-class RunRecords:
-    """The records of run `run_id` (its RunDir's records folder)."""
+class RunRecords(RunFolder):
+    """The records of run `run_id` and every other file of its folders (`RunFolder`)."""
 
     run_id: str
     dir: RunDir
@@ -65,15 +58,17 @@ class RunRecords:
         return cls(run_id, RunDir.of(run_id, results))
 
     # -- the stored spec ------------------------------------------------------------------
-    def write_spec(self, spec: RunSpec) -> None:
-        """Write spec.json, or check the one there is this spec's (UserError if not)."""
+    def write_spec(self, spec: RunSpec, scratch: bool = False) -> None:
+        """Write spec.json, or check the one there is this spec's (UserError if not); the
+        records of a `scratch` run (a throwaway profile's, e.g. smoke) are kept where git
+        never sees them."""
         stored = to_dict(spec)
         if self.dir.spec.exists():
             if read_json(self.dir.spec).get("spec") != stored:
                 raise UserError(f"{self.dir.spec} holds another spec; the run folder is corrupt")
             return
         write_json(self.dir.spec, {"run_id": spec.run_id, "spec": stored})
-        if _is_scratch(spec.profile):  # a throwaway run (smoke): git never sees its records
+        if scratch:
             write_atomic(self.dir.path / ".gitignore", SCRATCH_IGNORE.encode())
 
     def check_owner(self) -> None:
@@ -134,12 +129,12 @@ class RunRecords:
 
     def variant(self, name: str) -> Evaluation | None:
         """Return the evaluation of inference-only variant `name`, or None if not recorded."""
-        found = self._read_lines(self.dir.extra_evals / f"{check_name('variant', name)}.jsonl")
+        found = self._read_lines(self.dir.variant_file(check_name("variant", name)))
         return found[0] if found else None
 
     def append_variant(self, name: str, ev: Evaluation) -> None:
         """Record inference-only variant `name`'s evaluation."""
-        path = self.dir.extra_evals / f"{check_name('variant', name)}.jsonl"
+        path = self.dir.variant_file(check_name("variant", name))
         append_jsonl(path, {**ev.record(), "name": name, "run_id": self.run_id})
 
     def missing(self, cfg: TrainConfig, upto: int | None = None) -> list[int]:
@@ -208,39 +203,14 @@ class RunRecords:
 
     # -- state ------------------------------------------------------------------------------
     def state(self, spec: RunSpec) -> dict[str, Any]:
-        """Return {"state": done|running|failed|partial|pending} of the run's training, with
-        "evals" and "expected" (evaluations recorded and implied by its config), the last
-        evaluation's "last_step" / "last_success", an unfinished run's "epoch" / "epochs" (the
-        last epoch its training log holds, of its config's last), "success" (top-5) when done,
-        "missing" (epochs without a record) for a finished run that is incomplete, "error" if
-        failed."""
-        cfg = apply_overrides(TrainConfig(), dict(spec.train), what="train")
-        summary = self.summary()
-        evals = self.evaluations()
-        out: dict[str, Any] = {"evals": len(evals), "expected": len(eval_epochs(cfg))}
-        if evals:
-            out.update(last_step=evals[-1].step, last_success=evals[-1].success_rate)
-        if summary is None and (epoch := self.last_epoch()) is not None:
-            out.update(epoch=epoch, epochs=cfg.epochs)
-        if summary is not None:
-            lost = self.missing(cfg)
-            return {"state": "done", **out, "success": summary.top5_mean, "missing": lost}
-        if is_locked(self.dir.weights):
-            return {"state": "running", **out}
-        if self.dir.error.exists():
-            return {"state": "failed", "error": str(read_json(self.dir.error).get("error", ""))}
-        if self.dir.ckpt.exists() or evals:
-            return {"state": "partial", **out}
-        return {"state": "pending"}
+        """Return the run's state (`records.state.run_state`)."""
+        from mp1bench.records.state import run_state
+
+        return run_state(self, spec)
 
 
-def clean_temporaries(*folders: Path) -> int:
-    """Remove the `.*.tmp` files that an atomic write killed mid-way (SIGKILL) left in
-    `folders`; return how many. Call it only as the run's one writer (holding its lock)."""
-    n = 0
-    for folder in folders:
-        for tmp in folder.glob(".*.tmp") if folder.is_dir() else ():
-            if tmp.is_file():
-                tmp.unlink(missing_ok=True)
-                n += 1
-    return n
+def finished_runs(results: str | Path | None = None) -> Iterator[RunRecords]:
+    """Yield the records of every finished run under <results>/records, in run-id order."""
+    base = results_root(results) / RECORDS
+    for path in sorted(base.glob("*/summary.json")) if base.exists() else []:
+        yield RunRecords.of(path.parent.name, results)

@@ -11,7 +11,6 @@ import pandas as pd
 from mp1bench import registry
 from mp1bench.config import RunSpec
 from mp1bench.errors import UserError
-from mp1bench.files import read_json
 from mp1bench.grid import Job, MissingCell, expand
 from mp1bench.paper_data import ABSENT_SUITES
 from mp1bench.records import RunRecords, Summary
@@ -84,10 +83,9 @@ def _read_run(
     if runtime:
         return _read_variant(records, summ, variant)
     if summ is None:
-        run = records.dir
-        if run.error.exists():
-            detail = "failed: " + str(read_json(run.error).get("error", ""))[:80]
-        elif run.evals.exists():
+        if (error := records.error()) is not None:
+            detail = "failed: " + error[:80]
+        elif records.has_evaluations():
             detail = f"unfinished ({len(records.evaluations())} evaluations)"
         else:
             detail = "not run"
@@ -118,7 +116,7 @@ def _read_run(
         "nfe": summ.nfe,
         "n_params": summ.n_params,
         "profile_deviations": list(summ.profile_deviations),
-        "videos": [str(records.dir.path / v) for v in evals[-1].videos],
+        "videos": [str(records.path / v) for v in evals[-1].videos],
     }
 
 

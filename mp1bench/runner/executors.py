@@ -1,6 +1,7 @@
 """Executors for a sweep: `debug` (in this process, errors raised), `local` (one run after
 another, or `--jobs N` processes) and `slurm` (job arrays through submitit, requeued from
-checkpoints on timeout or pre-emption). A failing run leaves error.json and never stops a sweep."""
+checkpoints on timeout or pre-emption), each job through `runner.run.run_one`. A failing run
+leaves its failure record and never stops a sweep."""
 
 from __future__ import annotations
 
@@ -10,7 +11,6 @@ import logging
 import multiprocessing as mp
 import os
 import signal
-import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,12 +19,8 @@ from typing import Any
 import submitit
 from tqdm.auto import tqdm
 
-from mp1bench.files import write_json
-from mp1bench.records.layout import RunDir
-from mp1bench.records.lock import RunBusy, run_lock
-from mp1bench.runner import Job, gpus, runtime_variants
-from mp1bench.train import Preempted, Trainer
-from mp1bench.train.steps import training_device
+from mp1bench.runner import Job, gpus
+from mp1bench.runner.run import run_one
 
 log = logging.getLogger(__name__)
 
@@ -50,40 +46,14 @@ class RunJob(submitit.helpers.Checkpointable):
         self.device = device  # train.device: "cpu" lets a full-scale profile train on a CPU
 
     def __call__(self) -> dict[str, Any]:
-
-        spec = self.job.spec
-        threads = [f"num_threads={self.threads}"] if self.threads else []
-        threads += [f"device={self.device}"] if self.device != "auto" else []
-        run = RunDir.of(spec.run_id, self.results)
-        out: dict[str, Any] = {"run_id": spec.run_id, "variant": self.job.variant}
-        where = {"results": self.results, "data": self.data, "progress": False}
-        try:
-            with run_lock(run.weights):
-                # an inference-only variant of a run not trained yet trains it first (which
-                # evaluates the variant); the base run never trains under the variant's settings
-                if not self.job.runtime or not run.done:
-                    training_device(spec, self.device)
-                    Trainer(spec, runtime=threads, variants=runtime_variants(spec), **where)()
-                if self.job.runtime:
-                    Trainer(spec, runtime=[*self.job.runtime, *threads], **where).reevaluate(
-                        self.job.variant
-                    )
-            out["status"] = "done"
-        except RunBusy as exc:
-            out.update(status="busy", error=str(exc))
-        except Preempted as exc:  # checkpointed; a later sweep resumes it
-            out.update(status="preempted", error=str(exc))
-        except Exception as exc:
-            if self.raise_errors:
-                raise
-            out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
-            log.warning("run %s failed: %s", spec.run_id, exc)
-            record = {"error": out["error"], "traceback": traceback.format_exc()}
-            path = run.variant_error(self.job.variant) if self.job.runtime else run.error
-            if self.job.runtime or not run.error.exists():
-                with contextlib.suppress(OSError):
-                    write_json(path, record)
-        return out
+        runtime = [f"num_threads={self.threads}"] if self.threads else []
+        runtime += [f"device={self.device}"] if self.device != "auto" else []
+        outcome = run_one(
+            self.job, self.results, self.data, runtime, raise_errors=self.raise_errors
+        )
+        if outcome.status in ("failed", "refused"):
+            log.warning("run %s failed: %s", outcome.run_id, outcome.error)
+        return outcome.as_dict()
 
 
 def _run_in_process(

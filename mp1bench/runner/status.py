@@ -6,9 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from mp1bench.errors import UserError
-from mp1bench.files import read_json
 from mp1bench.records import RunRecords
-from mp1bench.records.lock import is_locked
 from mp1bench.runner import Job
 
 
@@ -34,16 +32,15 @@ def _row(job: Job) -> dict[str, Any]:
 
 def _job_state(job: Job, results: str | Path | None) -> dict[str, Any]:
     records = RunRecords.of(job.spec.run_id, results)
-    run, row = records.dir, _row(job)
+    row = _row(job)
     if not job.runtime:
         return {**row, **records.state(job.spec)}
     done = records.variant(job.variant)
     if done is not None:
         return {**row, "state": "done", "success": done.success_rate, "variant_of": job.variant}
-    if run.variant_error(job.variant).exists():
-        err = read_json(run.variant_error(job.variant)).get("error", "")
+    if (err := records.error(job.variant)) is not None:
         return {**row, "state": "failed", "error": err}
-    if is_locked(run.weights):
+    if records.running():
         return {**row, "state": "running"}
     return {**row, "state": "pending"}
 
@@ -111,7 +108,6 @@ def split_in_run(
     `built_in`: the jobs of the built-in experiment `todo` comes from (each of its variants is
     one of its runs' `runtime_variants`), which spares expanding every experiment again."""
     from mp1bench.grid import in_run_variants
-    from mp1bench.records.layout import RunDir
 
     if built_in is not None:
         cells: dict[str, dict[str, tuple[str, ...]]] = {}
@@ -126,6 +122,6 @@ def split_in_run(
     for job in todo:
         run_id = job.spec.run_id
         evaluated = cells.get(run_id, {}).get(job.variant) == job.runtime
-        by_run = run_id in training or is_locked(RunDir.of(run_id, results).weights)
+        by_run = run_id in training or RunRecords.of(run_id, results).running()
         (in_run if job.runtime and evaluated and by_run else submit).append(job)
     return submit, in_run

@@ -12,12 +12,12 @@ import numpy as np
 import torch
 from diffusers.optimization import get_cosine_schedule_with_warmup
 
-from mp1bench.config import RunSpec, TrainConfig
-from mp1bench.errors import UserError
+from mp1bench.config import TrainConfig
+from mp1bench.devices import choose_device as choose_device  # re-exported
+from mp1bench.devices import training_device as training_device
 from mp1bench.loggers import NullLogger
 from mp1bench.nn.ema import EMA
 from mp1bench.nn.precision import autocast, precision_flags
-from mp1bench.profiles import load_profile
 from mp1bench.rng import rng_states
 
 STEP_CODE = 3
@@ -30,36 +30,6 @@ model (runner/cost.py) takes into account."""
 
 class NonFiniteLoss(RuntimeError):
     """The loss became NaN or infinite; the run stops with error.json."""
-
-
-def choose_device(name: str) -> torch.device:
-    """Return the torch device for "auto", "cpu" or "cuda" (UserError if CUDA is absent)."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise UserError("device=cuda asked for, but torch sees no CUDA device")
-    return torch.device(name)
-
-
-def training_device(spec: RunSpec, name: str) -> torch.device:
-    """Return the device run `spec` trains on with train.device=`name`. Raises UserError when
-    a full-scale profile would fall back to the CPU without device=cpu asked for (hours per
-    epoch at 255M parameters), for precision tf32 on a CPU (it has none), for bf16 on a GPU
-    without bfloat16 (before Ampere), or as choose_device. bf16 on a CPU runs (autocast; about
-    0.6x of an fp32 step at the cpu profile's size, `make bench-train`)."""
-    device = choose_device(name)
-    precision = spec.train.get("precision", "fp32")
-    if device.type == "cpu" and name != "cpu" and load_profile(spec.profile).full_scale:
-        raise UserError(
-            f"profile {spec.profile} is full scale and torch sees no CUDA device here: train "
-            "it on a GPU node (Slurm: --gpus 1, this profile's default) or give device=cpu to "
-            "train on the CPU anyway"
-        )
-    if device.type == "cpu" and precision == "tf32":
-        raise UserError("train.precision=tf32 needs a CUDA device; on a CPU use fp32 or bf16")
-    if device.type == "cuda" and precision == "bf16" and not torch.cuda.is_bf16_supported():
-        raise UserError("train.precision=bf16: this GPU has no bfloat16; use fp32 or tf32")
-    return device
 
 
 def _floats(logs: dict[str, Any]) -> dict[str, float]:

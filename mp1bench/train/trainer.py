@@ -1,15 +1,14 @@
-"""The Trainer: one run spec trained end to end in its run folder (demos, policy, loop,
-evaluations, checkpoints, resume, failure records, final weights and summary)."""
+"""The Trainer: one run spec trained end to end through its records (demos, policy, loop,
+evaluations, checkpoints, resume, final weights and summary). Running it as a job (the lock,
+the failure record, what an exit means) is `runner.run.run_one`'s."""
 
 from __future__ import annotations
 
 import dataclasses
 import logging
 import math
-import shutil
 import sys
 import time
-import traceback
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -20,23 +19,21 @@ import torch
 from tqdm.auto import tqdm
 
 from mp1bench import registry
-from mp1bench.config import FINAL_FIRST_EPISODE, RunSpec, eval_epochs, to_dict
+from mp1bench.config import FINAL_FIRST_EPISODE, RunSpec, to_dict
 from mp1bench.data.demos import DemosStopped, generate_demos
 from mp1bench.data.sampler import build_dataset
 from mp1bench.data.store import check_store, read_store
 from mp1bench.errors import UserError
 from mp1bench.evaluate.evaluator import RunEvaluator, close_envs, evaluate_variants
 from mp1bench.evaluate.workers import WorkerLost
-from mp1bench.files import append_jsonl, read_json, write_json
 from mp1bench.host import stop_signals, where
 from mp1bench.interface import Shapes
 from mp1bench.loggers import make_logger
 from mp1bench.nn.ema import EMA
-from mp1bench.pretrained import weights_record
-from mp1bench.profiles import configs_of, split_overrides
-from mp1bench.records import Evaluation, RunRecords, clean_temporaries
-from mp1bench.records.layout import RunDir
-from mp1bench.rng import isolated_rng, set_rng_states
+from mp1bench.profiles import configs_of, load_profile, split_overrides
+from mp1bench.records import Evaluation, RunRecords, weights
+from mp1bench.rng import isolated_rng
+from mp1bench.train.resume import resume
 from mp1bench.train.steps import (
     Loop,
     choose_device,
@@ -70,8 +67,7 @@ class Trainer:
         variants: Mapping[str, tuple[str, ...]] | None = None,
     ) -> None:
         self.spec = spec
-        self.run = RunDir.of(spec.run_id, results)
-        self.records = RunRecords(spec.run_id, self.run)
+        self.records = RunRecords.of(spec.run_id, results)
         self.data = data
         # bars on a terminal; in a log (not a terminal) one plain line per evaluation instead
         self.progress = progress and sys.stderr.isatty()
@@ -79,85 +75,35 @@ class Trainer:
         self.variants = dict(variants or {})
         # `runtime` reaches training and the run's own evaluations only through its train
         # settings (device, threads, inference path, logger, videos); its policy settings (NFE,
-        # DDIM steps) only a re-evaluation (`reevaluate`): a run's records never mix them
+        # DDIM steps) only a re-evaluation (`pretrained.reevaluate`): records never mix them
         train_rt, _ = split_overrides(list(runtime or []), registry.get_policy_class(spec.method))
-        self.variant_pcfg, self.cfg = configs_of(spec, runtime)
-        self.pcfg = configs_of(spec, [f"train.{item}" for item in train_rt])[0]
+        self.pcfg, self.cfg = configs_of(spec, [f"train.{item}" for item in train_rt])
         self.device = choose_device(self.cfg.device)
 
     def __call__(self) -> dict[str, Any]:
-        """Run (or resume, or return the finished summary of) the spec; returns summary.json."""
-        if self.run.done and self.records.summary_or_set_aside() is not None:
-            return read_json(self.run.summary)  # a corrupt one is set aside: trained again
-        fresh = not self.run.path.exists()
-        self.records.write_spec(self.spec)
-        clean_temporaries(self.run.path, self.run.weights, self.run.extra_evals)
-        self.run.error.unlink(missing_ok=True)
-        append_jsonl(self.run.where, {**where(), "time": datetime.now(UTC).isoformat()})
+        """Run (or resume, or return the finished summary of) the spec; returns its summary."""
+        if self.records.done and (done := self.records.summary_or_set_aside()) is not None:
+            return done.record()  # a corrupt one is set aside: trained again
+        fresh = not self.records.exists()
+        self.records.write_spec(self.spec, scratch=_is_scratch(self.spec.profile))
+        self.records.clean_temporaries()
+        self.records.clear_error()
+        self.records.note_host({**where(), "time": datetime.now(UTC).isoformat()})
         try:
             return self._train()
-        except (Preempted, KeyboardInterrupt, SystemExit):  # submitit requeues via sys.exit
-            raise
         except UserError:
-            if fresh and not self.run.ckpt.exists() and not self.run.evals.exists():
-                shutil.rmtree(self.run.path, ignore_errors=True)  # bad input: leave nothing
-                raise
-            self._write_error(sys.exc_info()[1])  # type: ignore[arg-type]
-            raise
-        except BaseException as exc:
-            self._write_error(exc)
+            if fresh and not self.records.has_checkpoint() and not self.records.started():
+                self.records.remove()  # refused on bad input before any epoch: leave nothing
             raise
 
-    def _write_error(self, exc: BaseException) -> None:
-        record = {
-            "run_id": self.spec.run_id,
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "time": datetime.now(UTC).isoformat(),
-            "where": where(),
-        }
-        try:
-            write_json(self.run.error, record)
-        except OSError as write_exc:  # a full disk or read-only folder: keep the cause
-            log.warning("could not write %s: %s", self.run.error, write_exc)
-
-    def reevaluate(self, name: str) -> dict[str, Any]:
-        """Evaluate the finished run's EMA weights under this trainer's runtime settings (NFE,
-        DDIM steps) and append the record to evals/<name>.jsonl; an existing record (a run
-        evaluates its experiments' variants when it finishes training) is returned instead.
-        Raises UserError if the run has not finished or its weights are not on this machine."""
-        done = self.records.variant(name)
-        if done is not None:
-            return done.record()
-        rec = Evaluation.of(self.evaluate_final(), epoch=self.cfg.epochs)
-        self.records.append_variant(name, rec)
-        return self.records.variant(name).record()  # type: ignore[union-attr]
-
-    def evaluate_final(self, pcfg: Any = None, episodes: range | None = None) -> dict[str, Any]:
-        """Return the evaluation record of the finished run's EMA weights, in a policy built
-        with `pcfg` (default: the run's settings under this trainer's runtime ones, e.g. an
-        NFE), on evaluation episodes `episodes`
-        (default: the run's own, 0 .. eval_episodes - 1; other ranges draw other, still odd,
-        env seeds). Nothing is written. Raises UserError if the run has not finished."""
-        final = self.run.final
-        if not self.run.done:
-            raise UserError(f"run {self.spec.run_id} has not finished; train it first")
-        if not final.exists():
-            raise UserError(
-                f"run {self.spec.run_id} finished elsewhere: its weights {final} are not here"
-            )
-        policy = self._setup(pcfg=pcfg or self.variant_pcfg)
-        policy.load_state_dict(self.run.load_weights()["ema"])
-        return self.evaluator.evaluate(policy, seeds=self.evaluator.seeds(episodes))
-
-    def _setup(self, stop: Mapping[str, Any] | None = None, pcfg: Any = None) -> Any:
+    def _setup(self, stop: Mapping[str, Any] | None = None) -> Any:
         """Return the policy at its seeded initial weights, its normaliser fit; set
         `evaluator`, `dataset` and `demo_digest` (generating the demos if needed; a set
         `stop` flag stops that between episodes with DemosStopped)."""
         cfg, spec = self.cfg, self.spec
         if cfg.num_threads > 0:
             torch.set_num_threads(cfg.num_threads)
-        self.evaluator = RunEvaluator(spec, cfg, self.device, self.run.path, self.progress)
+        self.evaluator = RunEvaluator(spec, cfg, self.device, self.records.path, self.progress)
         info = self.evaluator.info
         store_path = generate_demos(
             spec.task, cfg.n_demos, cfg.num_points, cfg.demo_seed, self.data, self.progress, stop
@@ -177,7 +123,7 @@ class Trainer:
         )
         torch.manual_seed(spec.seed)
         np.random.seed(spec.seed)
-        policy = registry.get_policy_class(spec.method)(pcfg or self.pcfg, shapes)
+        policy = registry.get_policy_class(spec.method)(self.pcfg, shapes)
         policy.set_normalizer(normalizer)
         return policy.to(self.device)
 
@@ -225,7 +171,7 @@ class Trainer:
                     last = epoch == cfg.epochs
                     late = 0 < cfg.ckpt_every_min * 60 <= time.perf_counter() - saved
                     if evaluated or last or stop or late or epoch % max(1, cfg.ckpt_every) == 0:
-                        self.run.save_checkpoint({**loop.checkpoint(epoch), "run_id": spec.run_id})
+                        self.records.save_checkpoint(loop.checkpoint(epoch))
                         saved, kept = time.perf_counter(), epoch
                     if stop and not last:
                         break  # leave stop_signals first: it hands the signal on
@@ -251,66 +197,10 @@ class Trainer:
         opt = make_optimizer(policy, cfg)
         sched = make_schedule(opt, cfg, math.ceil(len(self.dataset) / cfg.batch_size))
         ema = EMA(policy, cfg.ema_power, cfg.ema_max)
-        logger = make_logger(cfg.logger, self.run.weights, spec.run_id, to_dict(spec))
+        logger = make_logger(cfg.logger, self.records.weights_dir, spec.run_id, to_dict(spec))
         loop = Loop(policy, opt, sched, ema, logger, precision=cfg.precision)
-        wall_before = 0.0
-        ckpt = self._usable_checkpoint()
-        if ckpt is not None:
-            try:
-                policy.load_state_dict(ckpt["policy"])
-                ema.load_state_dict(ckpt["ema"])
-                opt.load_state_dict(ckpt["optimizer"])
-                sched.load_state_dict(ckpt["scheduler"])
-                set_rng_states(ckpt)
-            except (KeyError, RuntimeError, ValueError) as exc:
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                raise UserError(
-                    f"checkpoint {self.run.ckpt} does not fit this run ({type(exc).__name__}: "
-                    f"{first}); delete it to restart the run"
-                ) from exc
-            loop.start, loop.step, wall_before = ckpt["epoch"] + 1, ckpt["step"], ckpt["wall_s"]
-            loop.train_cpu_s = ckpt.get("train_cpu_s")  # None: a checkpoint from before it
-            log.info("resuming %s from epoch %d", spec.run_id, loop.start)
-        else:  # records of an attempt whose weights are gone (another machine): start afresh
-            if self.run.evals.exists() or self.run.train_log.exists():
-                log.warning(
-                    "run %s has records but no checkpoint here (another machine?): it restarts "
-                    "from epoch 0 and its %d recorded evaluations are replaced",
-                    spec.run_id,
-                    len(self.records.evaluations()),
-                )
-            self.records.forget()
-        self.records.cut_log(loop.start)  # epochs trained after the checkpoint: logged again
-        loop.due = set(eval_epochs(cfg)) - {ev.epoch for ev in self.records.evaluations()}
-        loop.t0 = time.perf_counter() - wall_before
+        resume(loop, self.records, cfg)
         return loop
-
-    def _usable_checkpoint(self) -> dict[str, Any] | None:
-        """Return the run's checkpoint, or None when there is none or when an evaluation due
-        before its epoch is not recorded (records lost while the weights stayed: the weights
-        of that epoch are gone, so the run restarts, with a warning, rather than finish
-        without that evaluation). Raises UserError for a checkpoint of another run."""
-        ckpt = self.run.load_checkpoint()
-        if ckpt is None:
-            return None
-        owner = ckpt.get("run_id")
-        if owner is not None and owner != self.spec.run_id:
-            raise UserError(
-                f"{self.run.ckpt} is run {owner}'s checkpoint, not run {self.spec.run_id}'s; "
-                "move it away"
-            )
-        lost = self.records.missing(self.cfg, upto=ckpt["epoch"])
-        if not lost:
-            return ckpt
-        log.warning(
-            "run %s: the checkpoint is at epoch %d but the evaluations of epochs %s are not "
-            "recorded; it restarts from epoch 0 so that none is missing",
-            self.spec.run_id,
-            ckpt["epoch"],
-            ", ".join(map(str, lost)),
-        )
-        self.run.ckpt.unlink()
-        return None
 
     def _epoch(self, loop: Loop, epoch: int, bar: Any) -> float:
         """Train one epoch, log its mean loss and return it."""
@@ -379,10 +269,18 @@ class Trainer:
             variants=tuple(variants),
             variants_s=time.perf_counter() - started,  # not in wall_s: the variants' evals
         )
-        self.run.save_final(weights_record(self.spec, model, self.pcfg))
+        self.records.save_weights(weights.pack(self.spec, model, self.pcfg))
         self.records.write_summary(summary)
-        self.run.ckpt.unlink(missing_ok=True)
+        self.records.drop_checkpoint()
         return summary.record()
+
+
+def _is_scratch(profile: str) -> bool:
+    """Return whether `profile` is a throwaway one (its runs' records never committed)."""
+    try:
+        return load_profile(profile).scratch
+    except UserError:  # a profile file that is gone: its runs are kept
+        return False
 
 
 def train(spec: RunSpec, **kwargs: Any) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from mp1bench.cli import main
 from mp1bench.data.demos import demo_path
 from mp1bench.data.store import write_store
 from mp1bench.profiles import resolve
+from mp1bench.records import RunRecords
 from mp1bench.records.layout import RunDir
 from mp1bench.runner import Job
 from mp1bench.runner.status import job_state
@@ -248,4 +249,6 @@ def test_a_corrupt_summary_is_set_aside_and_the_run_trained_again(
     assert "Traceback" not in err and "has no run_id" in caplog.text, err
     assert f"{spec.run_id} done" in out and "1 done" in out, out
     assert len(list(run.path.glob("summary.json.corrupt-*"))) == 2
-    assert [e["epoch"] for e in run.read_evals()] == [0, 1, 2]
+    assert [
+        e["epoch"] for e in [e.record() for e in RunRecords(run.path.name, run).evaluations()]
+    ] == [0, 1, 2]

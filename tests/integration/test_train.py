@@ -95,7 +95,7 @@ def check_variants(spec, results, data_root, summary):
     """The run evaluated ablations' NFE variants of its spec while its weights were in
     memory: nfe=1 (its own setting) took the final evaluation's record, and each record
     equals an evaluation of the saved weights under the variant's settings."""
-    from mp1bench.train import Trainer
+    from mp1bench.pretrained import evaluate_weights
 
     run = RunDir.of(spec.run_id, results)
     assert sorted(summary["variants"]) == ["nfe=1", "nfe=10", "nfe=2", "nfe=4"]
@@ -103,7 +103,7 @@ def check_variants(spec, results, data_root, summary):
     reused = read_jsonl(run.extra_evals / "nfe=1.jsonl")[0]
     assert reused["reused"] == "final evaluation" and _outcome(reused) == _outcome(final)
     for name in ("nfe=1", "nfe=2"):
-        fresh = Trainer(spec, results, data_root, runtime=[name], progress=False).evaluate_final()
+        fresh = evaluate_weights(spec.run_id, [name], results=results)  # the weights alone
         assert _outcome(fresh) == _outcome(read_jsonl(run.extra_evals / f"{name}.jsonl")[0])
         assert fresh["nfe"] == int(name.split("=")[1])
 

@@ -13,6 +13,7 @@ from mp1bench.evaluate.evaluator import RunEvaluator
 from mp1bench.interface import Shapes
 from mp1bench.latency import build_policy
 from mp1bench.profiles import configs_of, resolve
+from mp1bench.records import RunRecords
 from mp1bench.records.layout import RunDir
 from mp1bench.train import trainer
 
@@ -113,4 +114,6 @@ def test_a_signal_to_the_process_group_checkpoints_as_with_one_worker(
     monkeypatch.undo()
     args = ["train", "mp1", "reach", "--profile", "smoke", "eval_workers=2"]
     assert main([*args, "--results", str(tmp_path), "--data", str(data_root)]) == 0
-    assert [e["epoch"] for e in run.read_evals()] == [0, 1, 2]
+    assert [
+        e["epoch"] for e in [e.record() for e in RunRecords(run.path.name, run).evaluations()]
+    ] == [0, 1, 2]

@@ -13,8 +13,9 @@ import torch
 import mp1bench
 from mp1bench.cli import main
 from mp1bench.errors import UserError
-from mp1bench.pretrained import evaluate_weights
+from mp1bench.pretrained import evaluate_weights, reevaluate
 from mp1bench.profiles import resolve
+from mp1bench.records import RunRecords
 from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
@@ -41,7 +42,7 @@ def test_load_policy_predicts_without_demos(finished):
 
 def test_eval_reproduces_the_runs_final_evaluation_exactly(finished, capsys):
     spec, root = finished
-    final = RunDir.of(spec.run_id, root).read_evals()[-1]
+    final = RunRecords.of(spec.run_id, root).evaluations()[-1].record()
     assert final["epoch"] == 3
     again = evaluate_weights(spec.run_id, results=root)
     for key in ("success", "success_step", "seeds", "steps", "success_rate", "mean_reward"):
@@ -49,6 +50,25 @@ def test_eval_reproduces_the_runs_final_evaluation_exactly(finished, capsys):
     assert main(["eval", spec.run_id, "--results", str(root), "--episodes", "2"]) == 0
     out = capsys.readouterr().out
     assert f"run {spec.run_id}: success" in out and "over 2 episodes" in out
+
+
+def test_a_variant_is_recorded_from_the_weights_alone(finished, monkeypatch):
+    """reevaluate reads no demos (the fixture removed them, and making them fails here): the
+    variant under the run's own settings repeats its final evaluation, recorded once."""
+    from mp1bench.data import demos
+    from mp1bench.train import trainer
+
+    spec, root = finished
+    for module in (demos, trainer):  # the trainer's way to a policy would make the demos
+        monkeypatch.setattr(module, "generate_demos", lambda *a, **k: pytest.fail("demos read"))
+    records = RunRecords.of(spec.run_id, root)
+    rec = reevaluate(spec, "again", ["train.num_threads=1"], root)
+    final = records.evaluations()[-1]
+    assert rec["success"] == list(final.success) and rec["seeds"] == list(final.seeds)
+    assert rec["name"] == "again" and rec["epoch"] == final.epoch
+    assert reevaluate(spec, "again", [], root) == records.variant("again").record()
+    with pytest.raises(UserError, match="has not finished"):
+        reevaluate(dataclasses.replace(spec, seed=5), "again", [], root)
 
 
 def test_eval_refuses_a_training_setting_and_missing_weights(finished, tmp_path):
@@ -78,7 +98,7 @@ def test_weights_written_before_schema_1_load_from_their_spec(finished, tmp_path
 
 def test_another_runs_weights_are_refused_by_every_reader(finished, tmp_path, capsys):
     """Seed 1's final.pt copied into seed 0's weights folder: eval, load_policy (by run id or
-    folder), evaluate_final and reevaluate refuse it in one line; written before schema 2 (no
+    folder), evaluate_weights and reevaluate refuse it in one line; written before schema 2 (no
     run_id), it is refused by its spec's hash, and seed 0's own old weights still load."""
     spec, root = finished
     other = dataclasses.replace(spec, seed=1)
@@ -96,11 +116,10 @@ def test_another_runs_weights_are_refused_by_every_reader(finished, tmp_path, ca
     for where in (mine.weights, mine.final):
         with pytest.raises(UserError, match=message):
             mp1bench.load_policy(where)
-    trainer = Trainer(spec, root, tmp_path / "data", runtime=["train.num_threads=1"])
     with pytest.raises(UserError, match=message):
-        trainer.evaluate_final()
+        evaluate_weights(spec.run_id, ["train.num_threads=1"], results=root)
     with pytest.raises(UserError, match=message):
-        Trainer(spec, root, tmp_path / "data", progress=False).reevaluate("again")
+        reevaluate(spec, "again", [], root)
     assert not mine.extra_evals.exists()  # nothing recorded as seed 0's
     old = torch.load(theirs.final, weights_only=True)
     torch.save({k: old[k] for k in ("ema", "spec")}, mine.final)  # schema 0: no run_id

@@ -1,17 +1,20 @@
 """Profiles as data: loading and checking a profile file, splitting overrides into train,
 policy and inference-only settings, the precedence of `resolve`, and the profile's
-inference-only settings applied when a run is rebuilt from its spec."""
+runtime settings resolved beside the spec (a stored spec rebuilds with no profile file)."""
+
+import dataclasses
 
 import pytest
 
 from mp1bench import registry
 from mp1bench.errors import UserError
+from mp1bench.grid import expand
 from mp1bench.profiles import (
     check_profile,
     configs_of,
     load_profile,
-    profile_runtime,
     resolve,
+    runtime_items,
     split_inference_only,
     split_overrides,
 )
@@ -77,10 +80,15 @@ def test_resolve_applies_method_then_profile_then_suite_then_overrides():
         resolve("mp1", "door-open", -1, "cpu")
 
 
-def test_a_rebuilt_run_gets_the_profiles_inference_only_settings():
-    assert profile_runtime("paper", "door-open") == {"ckpt_every_min": 30, "eval_workers": 4}
-    assert profile_runtime("cpu", "door-open") == {}
-    assert profile_runtime("/no/such/profile.toml", "door-open") == {}
-    spec = resolve("mp1", "door-open", 0, "paper")[0]
-    pcfg, tcfg = configs_of(spec, ["nfe=2", "eval_workers=1"])
+def test_a_profiles_runtime_settings_travel_with_the_spec_not_in_it():
+    """paper's eval_workers and ckpt_every_min are resolved with the spec (runtime_items, a
+    grid job's settings), and a stored spec rebuilds its configs with no profile file."""
+    spec, _, train, _ = resolve("mp1", "door-open", 0, "paper")
+    assert runtime_items(train) == ("train.ckpt_every_min=30.0", "train.eval_workers=4")
+    assert runtime_items(resolve("mp1", "door-open", 0, "cpu")[2]) == ()
+    job = next(j for j in expand("table1", profile="paper").jobs if j.spec == spec)
+    assert job.settings == runtime_items(train)
+    gone = dataclasses.replace(spec, profile="/no/such/profile.toml")
+    pcfg, tcfg = configs_of(gone, [*job.settings, "nfe=2", "eval_workers=1"])
     assert pcfg.nfe == 2 and tcfg.ckpt_every_min == 30 and tcfg.eval_workers == 1
+    assert configs_of(gone)[1].eval_workers == 1  # the spec alone: the defaults

@@ -5,13 +5,13 @@ from types import SimpleNamespace
 
 import pytest
 
-from mp1bench import runner
 from mp1bench import train as train_module
 from mp1bench.cli import main
 from mp1bench.errors import UserError
 from mp1bench.profiles import resolve
 from mp1bench.records.layout import RunDir
 from mp1bench.records.lock import run_lock
+from mp1bench.runner import run as run_module
 
 SUMMARY = {
     "eval_epochs": [0, 1, 2],
@@ -36,7 +36,7 @@ def trained(monkeypatch):
         return SUMMARY
 
     monkeypatch.setattr(train_module, "train", fake_train)
-    monkeypatch.setattr(runner, "runtime_variants", lambda spec: VARIANTS)  # no grid expansion
+    monkeypatch.setattr(run_module, "runtime_variants", lambda spec: VARIANTS)  # no grid expansion
     return stub
 
 

@@ -133,11 +133,13 @@ def test_a_refused_demo_store_leaves_no_run_files(setup, monkeypatch):
 def test_a_smoke_runs_records_are_ignored_by_git_and_a_cpu_runs_are_not(tmp_path):
     import subprocess
 
+    from mp1bench.profiles import load_profile
+
     subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
     for profile in ("smoke", "cpu"):
         spec = resolve("mp1", "door-open", 0, profile)[0]
         records = RunRecords.of(spec.run_id, tmp_path / "results")
-        records.write_spec(spec)
+        records.write_spec(spec, scratch=load_profile(profile).scratch)  # as the trainer does
         ignored = subprocess.run(
             ["git", "check-ignore", "-q", str(records.dir.spec)], cwd=tmp_path, check=False
         )

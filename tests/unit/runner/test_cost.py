@@ -11,15 +11,25 @@ from mp1bench.train.steps import STEP_CODE
 
 
 def write_run(root, name, method, task, wall_s, steps, evals, step_code=STEP_CODE):
-    """Write a finished run's summary and evaluations (step_code None: a record from before
-    the field, trained by the first training step)."""
+    """Write a finished run's summary and evaluations, whole records as a run writes them
+    (step_code None: a record from before the field, trained by the first training step)."""
     run = root / "records" / name
     run.mkdir(parents=True)
-    summary = {"method": method, "task": task, "profile": "cpu", "wall_s": wall_s, "steps": steps}
+    rates = [0.5] * len(evals)
+    summary = {
+        "run_id": name, "method": method, "task": task, "seed": 0, "profile": "cpu",
+        "epochs": len(evals), "steps": steps, "eval_episodes": 2,
+        "eval_epochs": list(range(len(evals))), "success_rates": rates, "top5_mean": 0.5,
+        "final": 0.5, "best": 0.5, "wall_s": wall_s,
+    }  # fmt: skip
     if step_code is not None:
         summary["step_code"] = step_code
     (run / "summary.json").write_text(json.dumps(summary))
-    (run / "evals.jsonl").write_text("".join(json.dumps(e) + "\n" for e in evals))
+    lines = [
+        {"epoch": i, "success": [True, False], "success_rate": 0.5, **e}
+        for i, e in enumerate(evals)
+    ]
+    (run / "evals.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
 
 
 def test_calibrated_estimate_reproduces_the_records(tmp_path):

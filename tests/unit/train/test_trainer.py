@@ -12,6 +12,7 @@ from mp1bench.errors import UserError
 from mp1bench.evaluate.evaluator import RunEvaluator
 from mp1bench.files import read_json, read_jsonl
 from mp1bench.profiles import resolve
+from mp1bench.records import RunRecords
 from mp1bench.records.layout import RunDir
 from mp1bench.train import Trainer
 
@@ -40,7 +41,10 @@ def spec(plugin_entry_points, tmp_path, fake_profile):
 
 def records(root, spec):
     run = RunDir.of(spec.run_id, root)
-    evals = [{k: v for k, v in r.items() if k not in TIMING} for r in run.read_evals()]
+    evals = [
+        {k: v for k, v in r.items() if k not in TIMING}
+        for r in [e.record() for e in RunRecords(run.path.name, run).evaluations()]
+    ]
     losses = [(r["epoch"], r["step"], r["loss"]) for r in read_jsonl(run.train_log)]
     return evals, losses, read_json(run.summary)["success_rates"]
 
@@ -133,7 +137,10 @@ def test_evaluations_count_the_training_cpu_time_across_a_resume(spec, tmp_path,
             Trainer(spec, root, data, progress=False)()
     Trainer(spec, root, data, progress=False)()
     run = RunDir.of(spec.run_id, root)
-    assert [(r["epoch"], r["train_cpu_s"]) for r in run.read_evals()] == [(0, 1), (2, 3), (4, 5)]
+    assert [
+        (r["epoch"], r["train_cpu_s"])
+        for r in [e.record() for e in RunRecords(run.path.name, run).evaluations()]
+    ] == [(0, 1), (2, 3), (4, 5)]
     assert read_json(run.summary)["train_cpu_s"] == 5  # the run's five epochs, one second each
 
     old = tmp_path / "old"
@@ -146,5 +153,8 @@ def test_evaluations_count_the_training_cpu_time_across_a_resume(spec, tmp_path,
     del state["train_cpu_s"]  # a checkpoint written before the field existed
     run.save_checkpoint(state)
     Trainer(spec, old, data, progress=False)()
-    assert ["train_cpu_s" in r for r in run.read_evals()] == [True, True, False]
+    assert [
+        "train_cpu_s" in r
+        for r in [e.record() for e in RunRecords(run.path.name, run).evaluations()]
+    ] == [True, True, False]
     assert read_json(run.summary)["train_cpu_s"] is None

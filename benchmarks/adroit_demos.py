@@ -12,6 +12,11 @@ scripted experts, whose demos every method learns from:
 
     python benchmarks/adroit_demos.py --tasks adroit-door adroit-pen door-open --n 10 \
         --out results/adroit/demo_roughness.md
+
+`--disagreement K` measures instead how much the MPPI expert disagrees with itself: at every
+10th step of K episodes, two planner calls from the same state with other noise, |a1 - a2|
+over the spread of the episode's actions (per joint, then the mean): the noise in the target
+a policy is fit to, on the scale of `step change / sd`.
 """
 
 from __future__ import annotations
@@ -41,6 +46,49 @@ def roll(task: str, episode: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray
     finally:
         env.close()
     return frames["action"], np.asarray(steps, dtype=bool)
+
+
+def disagreement(task: str, episode: int, every: int = 10, seed: int = 0) -> float:
+    """Return how far two planner calls from the same state, with other noise, land apart:
+    the mean over joints of |a1 - a2| / sd (sd: the spread of the episode's own actions), at
+    every `every`-th step of the expert's episode `episode`. The episode itself goes on with
+    the planner's own calls, so it is the demo generation would record."""
+    from mp1bench.data.demos import demo_seed
+    from mp1bench.registry import find_task
+
+    suite, info = find_task(task)
+    env_seed = demo_seed(seed, episode)
+    env = suite.make_env(info.name, env_seed, 128)
+    planner = suite.expert(info.name)
+    pairs, actions = [], []
+    try:
+        obs, _ = env.reset(seed=env_seed)
+        for step in range(info.episode_length):
+            if step % every == 0 and step:
+                pairs.append(_two_calls(planner, env, obs, step))
+            action = planner(env, obs)
+            actions.append(action)
+            obs, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    sd = np.asarray(actions).std(axis=0)
+    moving = sd > 1e-6
+    gaps = [np.abs(a1 - a2)[moving] / sd[moving] for a1, a2 in pairs]
+    return float(np.mean(gaps))
+
+
+def _two_calls(planner: Any, env: Any, obs: Any, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return two of the planner's actions from the env's current state, each from its own
+    noise; the planner's warm start and generator are put back after."""
+    plan, rng = planner._plan.copy(), planner._rng
+    out = []
+    for k in (1, 2):
+        planner._plan, planner._rng = plan.copy(), np.random.default_rng([step, k])
+        out.append(planner(env, obs))
+    planner._plan, planner._rng = plan, rng
+    return out[0], out[1]
 
 
 def smoothness(actions: np.ndarray) -> tuple[float, float]:
@@ -96,7 +144,16 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", default=["adroit-door", "adroit-pen", "door-open"])
     parser.add_argument("--n", type=int, default=10, help="episodes per task")
     parser.add_argument("--out", type=Path, help="also write the Markdown here")
+    parser.add_argument(
+        "--disagreement", type=int, default=0, metavar="K",
+        help="instead: two planner calls from one state, on K episodes per task",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.disagreement:
+        for task in args.tasks:
+            gaps = [disagreement(task, e) for e in range(args.disagreement)]
+            print(f"| {task} | {args.disagreement} | {np.mean(gaps):.2f} |", flush=True)
+        return
     rows = []
     for task in args.tasks:
         start = time.perf_counter()

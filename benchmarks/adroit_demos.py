@@ -16,7 +16,8 @@ scripted experts, whose demos every method learns from:
 `--disagreement K` measures instead how much the MPPI expert disagrees with itself: at every
 10th step of K episodes, two planner calls from the same state with other noise, |a1 - a2|
 over the spread of the episode's actions (per joint, then the mean): the noise in the target
-a policy is fit to, on the scale of `step change / sd`.
+a policy is fit to, on the scale of `step change / sd`. `--latch K` counts the points on
+adroit-door's latch at 128 and 512 points at steps 1, 20, 40 and 60 of K expert episodes.
 """
 
 from __future__ import annotations
@@ -77,6 +78,35 @@ def disagreement(task: str, episode: int, every: int = 10, seed: int = 0) -> flo
     moving = sd > 1e-6
     gaps = [np.abs(a1 - a2)[moving] / sd[moving] for a1, a2 in pairs]
     return float(np.mean(gaps))
+
+
+LATCH_STEPS = (1, 20, 40, 60)  # the door's first success comes at a median step 54
+
+
+def latch_points(episode: int, seed: int = 0) -> dict[int, list[int]]:
+    """Return {points: [points on the door's latch at each of LATCH_STEPS]} of the door
+    expert's episode `episode`, at 128 and 512 points (MuJoCo's segmentation through the
+    observation's own camera, crop and sampling: `labelled_clouds`)."""
+    import dataclasses
+
+    from mp1bench.data.demos import demo_seed
+    from mp1bench.registry import find_task
+
+    suite, info = find_task("adroit-door")
+    env_seed = demo_seed(seed, episode)
+    env = suite.make_env(info.name, env_seed, 512)
+    env.task_info = dataclasses.replace(env.task_info, objects=("door", "latch"))  # latch: 3
+    planner, out = suite.expert(info.name), {128: [], 512: []}
+    try:
+        obs, _ = env.reset(seed=env_seed)
+        for step in range(1, max(LATCH_STEPS) + 1):
+            obs, *_ = env.step(planner(env, obs))
+            if step in LATCH_STEPS:
+                for n, (_, labels) in env.labelled_clouds((128, 512)).items():
+                    out[n].append(int((labels == 3).sum()))
+    finally:
+        env.close()
+    return out
 
 
 def _two_calls(planner: Any, env: Any, obs: Any, step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +178,16 @@ def main() -> None:
         "--disagreement", type=int, default=0, metavar="K",
         help="instead: two planner calls from one state, on K episodes per task",
     )  # fmt: skip
+    parser.add_argument(
+        "--latch", type=int, default=0, metavar="K",
+        help="instead: points on adroit-door's latch at 128 and 512 points, K episodes",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.latch:
+        for e in range(args.latch):
+            counts = latch_points(e)
+            print(f"| {e} | " + " | ".join(f"{counts[n]}" for n in (128, 512)) + " |")
+        return
     if args.disagreement:
         for task in args.tasks:
             gaps = [disagreement(task, e) for e in range(args.disagreement)]

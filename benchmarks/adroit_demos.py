@@ -17,7 +17,8 @@ scripted experts, whose demos every method learns from:
 10th step of K episodes, two planner calls from the same state with other noise, |a1 - a2|
 over the spread of the episode's actions (per joint, then the mean): the noise in the target
 a policy is fit to, on the scale of `step change / sd`. `--latch K` counts the points on
-adroit-door's latch at 128 and 512 points at steps 1, 20, 40 and 60 of K expert episodes.
+adroit-door's latch at 128 and 512 points at steps 1, 20, 40 and 60 of K expert episodes;
+`--pen-rules K` scores K pen expert episodes by our success rule and by DP3's.
 """
 
 from __future__ import annotations
@@ -109,6 +110,44 @@ def latch_points(episode: int, seed: int = 0) -> dict[int, list[int]]:
     return out
 
 
+def pen_rules(episode: int, seed: int = 0) -> dict[str, bool]:
+    """Return the pen expert's episode `episode` scored by each rule: ours (distance < 0.075
+    and orientation similarity > 0.95 at the last of 200 steps), DP3's (orientation > 0.95
+    only, at raw step 100, its 50 decisions at action repeat 2), and orientation only at the
+    last step, from the env's own per-step distance and orientation."""
+    from mp1bench.data.demos import demo_seed
+    from mp1bench.registry import find_task
+
+    suite, info = find_task("adroit-pen")
+    env_seed = demo_seed(seed, episode)
+    env = suite.make_env(info.name, env_seed, 128)
+    planner, raw, steps = suite.expert(info.name), None, []
+    try:
+        obs, _ = env.reset(seed=env_seed)
+        raw = env.raw
+        for _ in range(info.episode_length):
+            obs, *_ = env.step(planner(env, obs))
+            steps.append(_pen_state(raw))
+    finally:
+        env.close()
+    dist, orien = np.array(steps).T
+    return {
+        "ours (both, step 200)": bool(dist[-1] < 0.075 and orien[-1] > 0.95),
+        "DP3 (orientation, step 100)": bool(orien[99] > 0.95),
+        "orientation, step 200": bool(orien[-1] > 0.95),
+        "both, step 100": bool(dist[99] < 0.075 and orien[99] > 0.95),
+    }
+
+
+def _pen_state(raw: Any) -> tuple[float, float]:
+    """Return (goal distance, orientation similarity) as the pen env computes them."""
+    d = raw.data
+    pos, goal = d.xpos[raw.obj_body_id], d.site_xpos[raw.eps_ball_site_id]
+    orien = (d.site_xpos[raw.obj_t_site_id] - d.site_xpos[raw.obj_b_site_id]) / raw.pen_length
+    want = (d.site_xpos[raw.tar_t_site_id] - d.site_xpos[raw.tar_b_site_id]) / raw.tar_length
+    return float(np.linalg.norm(pos - goal)), float(np.dot(orien, want))
+
+
 def _two_calls(planner: Any, env: Any, obs: Any, step: int) -> tuple[np.ndarray, np.ndarray]:
     """Return two of the planner's actions from the env's current state, each from its own
     noise; the planner's warm start and generator are put back after."""
@@ -182,7 +221,16 @@ def main() -> None:
         "--latch", type=int, default=0, metavar="K",
         help="instead: points on adroit-door's latch at 128 and 512 points, K episodes",
     )  # fmt: skip
+    parser.add_argument(
+        "--pen-rules", type=int, default=0, metavar="K",
+        help="instead: K pen expert episodes scored by our rule and by DP3's",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.pen_rules:
+        scored = [pen_rules(e) for e in range(args.pen_rules)]
+        for rule in scored[0]:
+            print(f"| {rule} | {sum(s[rule] for s in scored)}/{len(scored)} |", flush=True)
+        return
     if args.latch:
         for e in range(args.latch):
             counts = latch_points(e)

@@ -2,8 +2,8 @@
 JSON file, to compare two code versions: a change that must leave run ids as they are leaves
 this file byte-identical.
 
-    python scripts/run_ids.py /tmp/before.json   # on the old commit (PYTHONPATH=<its checkout>)
-    python scripts/run_ids.py /tmp/after.json && cmp /tmp/before.json /tmp/after.json
+    python scripts/run_ids.py before.json   # on the old commit (PYTHONPATH=<its checkout>)
+    python scripts/run_ids.py after.json && cmp before.json after.json
 """
 
 from __future__ import annotations

@@ -73,8 +73,3 @@ def check(data: Any, path: Path, run_id: str | None = None) -> dict[str, Any]:
     if run_id is not None:
         check_owner(data, run_id, path)
     return data
-
-
-def spec_of(data: dict[str, Any]) -> RunSpec:
-    """Return the run spec final weights `data` hold."""
-    return RunSpec(**data["spec"])

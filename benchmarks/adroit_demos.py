@@ -31,8 +31,11 @@ from typing import Any
 import numpy as np
 
 
-def roll(task: str, episode: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Return (actions (T, Da), per-step success (T,)) of the expert's episode `episode`."""
+def roll(
+    task: str, episode: int, seed: int = 0, planner: dict[str, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return (actions (T, Da), per-step success (T,)) of the expert's episode `episode`;
+    `planner` overrides an Adroit planner's parameters (e.g. {"smoothing": 0.7})."""
     from mp1bench.data.demos import demo_seed, record_episode
     from mp1bench.registry import find_task
 
@@ -42,7 +45,7 @@ def roll(task: str, episode: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray
     steps: list[bool] = []
     try:
         frames, _, _ = record_episode(
-            env, suite.expert(info.name), env_seed, info.episode_length,
+            env, suite.expert(info.name, **(planner or {})), env_seed, info.episode_length,
             on_step=lambda _step, step_info: steps.append(bool(step_info.get("success"))),
         )  # fmt: skip
     finally:
@@ -225,7 +228,12 @@ def main() -> None:
         "--pen-rules", type=int, default=0, metavar="K",
         help="instead: K pen expert episodes scored by our rule and by DP3's",
     )  # fmt: skip
+    parser.add_argument(
+        "--planner", nargs="*", default=[], metavar="KEY=VALUE",
+        help="override Adroit planner parameters, e.g. smoothing=0.7 samples=48",
+    )  # fmt: skip
     args = parser.parse_args()
+    planner = {k: float(v) for k, v in (item.split("=", 1) for item in args.planner)}
     if args.pen_rules:
         scored = [pen_rules(e) for e in range(args.pen_rules)]
         for rule in scored[0]:
@@ -244,12 +252,14 @@ def main() -> None:
     rows = []
     for task in args.tasks:
         start = time.perf_counter()
-        episodes = [roll(task, e) for e in range(args.n)]
+        episodes = [roll(task, e, planner=planner) for e in range(args.n)]
         rows.append(summarise(task, episodes, time.perf_counter() - start))
         print(table(rows[-1:]), flush=True)
     text = (
         f"# Expert demos: roughness and held success\n\n{table(rows)}\n\n"
-        f"`python benchmarks/adroit_demos.py --tasks {' '.join(args.tasks)} --n {args.n}`, "
+        f"`python benchmarks/adroit_demos.py --tasks {' '.join(args.tasks)} --n {args.n}"
+        + "".join(f" --planner {item}" for item in args.planner)
+        + "`, "
         f"{time.strftime('%Y-%m-%d')}: the experts' first {args.n} demo seeds per task "
         "(the seeds demo generation tries first: rejected attempts included).\n"
     )

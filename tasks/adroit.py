@@ -36,15 +36,17 @@ def _catalogue() -> dict[str, TaskInfo]:
     """Return {task: TaskInfo} built from adroit.toml (defaults overridden per task)."""
     raw = _raw_catalogue()
     rows: dict[str, TaskInfo] = {}
-    for name, entry in raw.get("tasks", {}).items():
-        row = dict(raw.get("defaults", {}))
-        row.update(entry)
-        row["planner"] = {**raw.get("planner", {}), **entry.get("planner", {})}
+    tasks = raw.get("tasks", {})
+    for name, entry in tasks.items():
+        base = tasks.get(entry.get("variant_of", ""), {})
+        row = {**raw.get("defaults", {}), **base, **entry}
+        row["planner"] = {**raw.get("planner", {}), **base.get("planner", {})}
+        row["planner"].update(entry.get("planner", {}))
         known = {k: row.pop(k) for k in list(row) if k in _INFO_FIELDS}
         rows[name] = TaskInfo(
             name=name,
             suite="adroit",
-            in_table1=True,
+            in_table1=known["difficulty"] != "outside_table1",
             crop_min=tuple(float(x) for x in known.pop("crop_min")),
             crop_max=tuple(float(x) for x in known.pop("crop_max")),
             objects=tuple(known.pop("objects", ())),
@@ -68,10 +70,12 @@ class AdroitPointCloudEnv(PointCloudEnv):
 
     `reset(seed=None) -> (obs, info)` and `step(action) -> (obs, reward, terminated,
     truncated, info)` follow gymnasium; obs is {"point_cloud": (N, 3) float32, "agent_pos":
-    (24,) float32}; info["success"] is the env's goal_achieved at that step. Every episode has
-    an integer `episode_seed` (the one given to reset, else drawn from a generator seeded at
-    construction), which the planning expert uses to seed itself. `raw` is the
-    gymnasium-robotics env; `model`/`data` its MuJoCo model and data.
+    (24,) float32}; info["success"] is the env's goal_achieved at that step. A task with
+    `observation = "state"` (the diagnostic variants) observes instead the env's own full
+    low-dimensional observation as agent_pos and an all-zero cloud: no perception at all.
+    Every episode has an integer `episode_seed` (the one given to reset, else drawn from a
+    generator seeded at construction), which the planning expert uses to seed itself. `raw`
+    is the gymnasium-robotics env; `model`/`data` its MuJoCo model and data.
     """
 
     def __init__(self, info: TaskInfo, seed: int, num_points: int) -> None:
@@ -83,6 +87,7 @@ class AdroitPointCloudEnv(PointCloudEnv):
         self.model, self.data = self.raw.model, self.raw.data
         self.action_space = self.raw.action_space
         self._init_observation(info, num_points, self.model)
+        self._state_only = info.extra.get("observation", "cloud") == "state"
         self._seeds = np.random.default_rng(int(seed))
         self.episode_seed = int(seed)
         self.episode_id = 0
@@ -111,6 +116,14 @@ class AdroitPointCloudEnv(PointCloudEnv):
         self.steps = 0
         return self._observe(), {"success": False}
 
+    def _observe(self) -> dict[str, np.ndarray]:
+        if not self._state_only:
+            return super()._observe()
+        return {
+            "point_cloud": np.zeros((self.num_points, 3), dtype=np.float32),
+            "agent_pos": np.asarray(self.raw._get_obs(), dtype=np.float32),
+        }
+
     def observe(self) -> dict[str, np.ndarray]:
         """Return the observation of the simulator's current state (after a state import)."""
         return self._observe()
@@ -133,7 +146,7 @@ class AdroitSuite:
         return dict(_raw_catalogue().get("aliases", {}))
 
     def task_names(self) -> list[str]:
-        """Return the three Adroit task names."""
+        """Return the Adroit task names: the three of Table 1, then their diagnostic variants."""
         return list(_catalogue())
 
     def task_info(self, task: str) -> TaskInfo:
@@ -152,7 +165,8 @@ class AdroitSuite:
         """Return the MPPI expert of `task`; `overrides` replace planner parameters."""
         info = self.task_info(task)
         params = {**info.extra["planner"], **overrides}
-        return AdroitPlanner(info.name, info.name.removeprefix("adroit-"), params)
+        cost = info.extra.get("variant_of", info.name).removeprefix("adroit-")
+        return AdroitPlanner(info.name, cost, params)
 
 
 SUITE = AdroitSuite()

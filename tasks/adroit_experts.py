@@ -100,6 +100,15 @@ class AdroitPlanner:
     drawn at `knots` knots and linearly interpolated; sample 0 is the noise-free plan. The
     generator is seeded from `env.episode_seed` at each new episode, so the same env seed gives
     the same actions.
+
+    `smoothing` = b in [0, 1) low-pass filters what is executed: the env gets
+    e_t = b e_(t-1) + (1 - b) a_t of the plan's action a_t (e_0 = 0, the plan's start), and the
+    rollouts apply the same filter, so the planner plans through it. b = 0 (the default) is
+    plain MPPI; b > 0 shrinks the planner's step-to-step noise in what the demos record.
+
+    `feedback = true` makes the planner a deterministic function of the state: every call
+    starts from the zero plan (no warm start) and draws the same noise (a generator reseeded
+    at each call), so the same state always gives the same action, as an RL expert's does.
     """
 
     def __init__(self, task: str, cost: str, params: dict[str, Any]) -> None:
@@ -112,6 +121,10 @@ class AdroitPlanner:
         self.temperature = float(params["temperature"])
         self.iterations = int(params.get("iterations", 1))
         self.cost_weights = dict(params.get("cost", {}))
+        self.smoothing = float(params.get("smoothing", 0.0))
+        self.feedback = bool(params.get("feedback", False))
+        if not 0.0 <= self.smoothing < 1.0:
+            raise UserError(f"{task}: planner smoothing must be in [0, 1), got {self.smoothing}")
         if min(self.samples, self.horizon, self.knots, self.iterations) < 1:
             raise UserError(f"{task}: planner samples, horizon, knots and iterations must be >= 1")
         self._episode: tuple[int, int] | None = None
@@ -130,6 +143,7 @@ class AdroitPlanner:
         self._act_rng = np.asarray(env.raw.act_rng, dtype=np.float64)
         self._frame_skip = int(env.raw.frame_skip)
         self._plan = np.zeros((self.horizon, model.nu))  # mid-range servo targets: a loose grip
+        self._executed = np.zeros(model.nu)  # the filter's state (smoothing > 0)
         self._rng = np.random.default_rng([_EXPERT_SEED_TAG, int(env.episode_seed)])
         self._episode = (id(env), env.episode_id)
 
@@ -138,7 +152,7 @@ class AdroitPlanner:
         mujoco, model, data = self._mujoco, self._model, self._data
         mujoco.mj_setState(model, data, self._state, self._spec)
         total = 0.0
-        for action in actions:
+        for action in self._filtered(actions):
             data.ctrl[:] = self._act_mean + action * self._act_rng
             mujoco.mj_step(model, data, nstep=self._frame_skip)
             total += self._cost(data)
@@ -150,10 +164,27 @@ class AdroitPlanner:
             self._start_episode(env)
         self._mujoco.mj_getState(self._model, env.data, self._state, self._spec)
         plan = self._plan
+        if self.feedback:  # a function of the state alone: no warm start, the same noise
+            plan = np.zeros_like(plan)
+            self._rng = np.random.default_rng([_EXPERT_SEED_TAG])
         for _ in range(self.iterations):
             plan = self._refine(plan)
         self._plan = np.concatenate([plan[1:], plan[-1:]])
+        if self.smoothing > 0.0:
+            self._executed = self._filtered(plan[:1])[0]
+            return self._executed.astype(np.float32)
         return plan[0].astype(np.float32)
+
+    def _filtered(self, actions: np.ndarray) -> np.ndarray:
+        """Return what is executed for the plan `actions` (H, nu) from the filter's state."""
+        b = self.smoothing
+        if b == 0.0:
+            return actions
+        out = np.empty_like(actions)
+        last = self._executed
+        for i, action in enumerate(actions):
+            last = out[i] = b * last + (1.0 - b) * action
+        return out
 
     def _refine(self, plan: np.ndarray) -> np.ndarray:
         """Return the softmin-weighted mean of `samples` noisy copies of `plan` (H, nu)."""

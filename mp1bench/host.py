@@ -28,27 +28,42 @@ def where() -> dict[str, Any]:
     return info
 
 
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR2, signal.SIGINT)
+_OPEN: list[dict[str, Any]] = []  # the flags of this process's open stop_signals, outermost first
+
+
 @contextmanager
-def stop_signals() -> Iterator[dict[str, int]]:
-    """Record SIGTERM / SIGUSR2 / SIGINT in the yielded dict instead of dying (main thread
-    only; the run checkpoints at the end of its epoch and stops); on leaving, a recorded
+def stop_signals(
+    signals: tuple[int, ...] = STOP_SIGNALS, hand_on: bool = True
+) -> Iterator[dict[str, Any]]:
+    """Record SIGTERM / SIGUSR2 / SIGINT (`signals`) in the yielded dict instead of dying (main
+    thread only; the run checkpoints at the end of its epoch and stops); on leaving, a recorded
     signal is passed to the handler that was installed before (submitit's requeue handler,
-    for instance)."""
+    for instance), unless `hand_on` is false.
+
+    The contexts nest: one opened while an enclosing one has already recorded a signal (a
+    SIGTERM that came while a sweep was starting the run) holds that signal from the start, so
+    the run inside stops at its first check instead of training to its end."""
     flag: dict[str, Any] = {}
-    handled = (signal.SIGTERM, signal.SIGUSR2, signal.SIGINT)
+    for outer in reversed(_OPEN):
+        if "signal" in outer:
+            flag["signal"] = outer["signal"]
+            break
     old: dict[int, Any] = {}
     try:
-        for sig in handled:
+        for sig in signals:
             old[sig] = signal.signal(sig, lambda s, _f: flag.__setitem__("signal", s))
     except ValueError:  # not the main thread: signals stay as they are
         pass
+    _OPEN.append(flag)
     try:
         yield flag
-        if "signal" in flag:  # hand the signal on (submitit requeues from our checkpoint)
+        if hand_on and "signal" in flag:  # hand it on (submitit requeues from our checkpoint)
             previous = old.get(flag["signal"])
             if callable(previous):
                 previous(flag["signal"], None)
     finally:
+        del _OPEN[next(i for i, f in enumerate(_OPEN) if f is flag)]
         for sig, handler in old.items():
             signal.signal(sig, handler)
 

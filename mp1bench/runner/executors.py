@@ -11,14 +11,14 @@ import logging
 import multiprocessing as mp
 import os
 import signal
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
 import submitit
 from tqdm.auto import tqdm
 
+from mp1bench.host import stop_signals
 from mp1bench.runner import Job, gpus
 from mp1bench.runner.run import run_one
 
@@ -71,18 +71,11 @@ class SweepStopped(RuntimeError):
         self.outcomes = outcomes
 
 
-@contextmanager
-def _stop_requests() -> Iterator[dict[str, int]]:
+def _stop_requests() -> AbstractContextManager[dict[str, Any]]:
     """Record SIGTERM / SIGINT in the yielded dict for the duration of a sweep (a training run
-    inside hands its signal on to this handler after checkpointing)."""
-    flag: dict[str, int] = {}
-    sigs = (signal.SIGTERM, signal.SIGINT)
-    old = {s: signal.signal(s, lambda n, _f: flag.setdefault("signal", n)) for s in sigs}
-    try:
-        yield flag
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+    inside hands its signal on to this handler after checkpointing; one that came while a run
+    was starting reaches that run's own handler when it opens: `host.stop_signals`)."""
+    return stop_signals((signal.SIGTERM, signal.SIGINT), hand_on=False)
 
 
 def run_local(

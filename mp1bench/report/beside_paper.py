@@ -104,8 +104,10 @@ def ours_vs_paper(main: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
     mean over our done tasks of that column; and the Spearman rank correlations of (a) ours
     against the paper's over those points and (b) our per-task success (mean over methods)
     against the paper's difficulty group of each task in a group (easiest 0, ...; a
-    negative rho means harder groups are harder here too)."""
+    negative rho means harder groups are harder here too). A point's `tasks` counts the
+    done tasks its mean is over and `of` the tasks the column has in the grid."""
     done = main[main.n_done > 0]
+    sizes = main.groupby("difficulty").task.nunique()
     pts = []
     for method, t in done.groupby("method", sort=False):
         for col in (*paper.TASK_COLUMNS, *paper.GROUP_COLUMNS):
@@ -122,9 +124,11 @@ def ours_vs_paper(main: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
                     "ours": float(cell["mean"].mean()),
                     "paper": ref[0],
                     "tasks": len(cell),
+                    "of": 1 if is_task else int(sizes.get(col, len(cell))),
                 }
             )
-    points = pd.DataFrame(pts, columns=["method", "column", "kind", "ours", "paper", "tasks"])
+    cols = ["method", "column", "kind", "ours", "paper", "tasks", "of"]
+    points = pd.DataFrame(pts, columns=cols)
     corr: dict[str, float] = {}
     if len(points) >= 5:  # a rank correlation of fewer points says next to nothing
         corr["ours_vs_paper_rho"] = float(sps.spearmanr(points.ours, points.paper).statistic)

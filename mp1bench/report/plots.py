@@ -247,11 +247,26 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     return save_figure(fig, path, subtitle)
 
 
+def _row_label(points: pd.DataFrame, column: str) -> str:
+    """Return a row's label: the column's name, and for a group whose tasks are not all done
+    yet how many are (the fewest over the methods, if they differ, as 'k-n of m tasks')."""
+    name = column.replace("_", " ")
+    rows = points[points["column"] == column]
+    if not {"tasks", "of"} <= set(rows.columns) or rows.empty:
+        return name
+    lo, hi, of = int(rows["tasks"].min()), int(rows["tasks"].max()), int(rows["of"].max())
+    if lo >= of:
+        return name
+    done = str(lo) if lo == hi else f"{lo}-{hi}"
+    return f"{name}\n({done} of {of} tasks)"
+
+
 def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: str) -> Path:
     """Draw, per column the paper reports (rows) and method (colours, offset within a row),
     our success (%) as a filled dot and the paper's as a hollow one, joined by a line: one
     scale (success %), the legend saying which is which (columns method, column, ours,
-    paper)."""
+    paper; a group row whose mean is over fewer tasks than the group has (columns tasks,
+    of) says how many in its label)."""
     columns = list(dict.fromkeys(points["column"]))
     methods = list(dict.fromkeys(points["method"]))
     fig, ax = plt.subplots(figsize=(FIGSIZE[0], max(FIGSIZE[1], 0.55 * len(columns) + 1.5)))
@@ -265,7 +280,7 @@ def ours_vs_paper_plot(points: pd.DataFrame, path: Path, subtitle: str, title: s
         ax.scatter(g["ours"], ys, color=colour, s=28, label=f"{method}: ours")
         ax.scatter(g["paper"], ys, facecolors="none", edgecolors=colour, s=28)
     ax.scatter([], [], facecolors="none", edgecolors="grey", s=28, label="hollow: the paper's")
-    ax.set_yticks(range(len(columns)), [c.replace("_", " ") for c in columns])
+    ax.set_yticks(range(len(columns)), [_row_label(points, c) for c in columns])
     ax.invert_yaxis()
     ax.set_xlim(-2, 102)
     ax.set_xlabel("success rate (%): filled ours, hollow the paper's (same scale)")

@@ -35,3 +35,23 @@ def test_no_rank_correlation_is_given_over_fewer_than_five_points():
     points, corr = ours_vs_paper(main(["door-open", "button-press"]))
     assert len(points) == 2 and "ours_vs_paper_rho" not in corr  # one group, two methods
     assert "difficulty_rho" not in corr
+
+
+def test_a_group_row_says_how_many_of_its_tasks_are_done():
+    from mp1bench.report.beside_paper import ours_vs_paper
+    from mp1bench.report.plots import _row_label
+
+    rows = [
+        ("mp1", "door-open", "easy", 90.0, 1),
+        ("mp1", "button-press", "easy", None, 0),  # not run yet
+        ("dp3", "door-open", "easy", 80.0, 1),
+        ("dp3", "button-press", "easy", 70.0, 1),
+    ]
+    frame = pd.DataFrame(rows, columns=["method", "task", "difficulty", "mean", "n_done"])
+    points, _ = ours_vs_paper(frame)
+    easy = points[points.column == "easy"].set_index("method")
+    assert easy.loc["MP1", "ours"] == 90.0 and easy.loc["MP1", ["tasks", "of"]].tolist() == [1, 2]
+    assert easy.loc["DP3", "ours"] == 75.0 and easy.loc["DP3", ["tasks", "of"]].tolist() == [2, 2]
+    assert _row_label(points, "easy") == "easy\n(1-2 of 2 tasks)"
+    full = frame.assign(mean=frame["mean"].fillna(60.0), n_done=1)
+    assert _row_label(ours_vs_paper(full)[0], "easy") == "easy"  # all done: the bare name

@@ -124,7 +124,7 @@ def ours_vs_paper(main: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
                     "ours": float(cell["mean"].mean()),
                     "paper": ref[0],
                     "tasks": len(cell),
-                    "of": 1 if is_task else int(sizes.get(col, len(cell))),
+                    "of": 1 if is_task else int(sizes[col]),
                 }
             )
     cols = ["method", "column", "kind", "ours", "paper", "tasks", "of"]

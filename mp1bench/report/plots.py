@@ -252,8 +252,6 @@ def _row_label(points: pd.DataFrame, column: str) -> str:
     yet how many are (the fewest over the methods, if they differ, as 'k-n of m tasks')."""
     name = column.replace("_", " ")
     rows = points[points["column"] == column]
-    if not {"tasks", "of"} <= set(rows.columns) or rows.empty:
-        return name
     lo, hi, of = int(rows["tasks"].min()), int(rows["tasks"].max()), int(rows["of"].max())
     if lo >= of:
         return name

@@ -143,7 +143,7 @@ def _held_out_caption(df: pd.DataFrame) -> str:
     eps = int(df.eval_episodes.dropna().max())
     optimism = 100 * (top5_optimism(0.5, eps, evals) - 0.5)
     return (
-        f"final weights on {n} held-out episodes (seeds no periodic evaluation used); "
+        f"final weights on {n} held-out episodes (on seeds that no periodic evaluation used); "
         f"top-5 is the paper's score, the mean of the best five of {evals} evaluations of "
         f"{eps} episodes, which reads {optimism:+.1f} points above a constant true rate of "
         f"50% by chance alone (seeded simulation); interval: Student-t 95% over tasks"

@@ -201,23 +201,30 @@ def _order_items(main: pd.DataFrame) -> list[str]:
 
 def headline_table(main: pd.DataFrame) -> pd.DataFrame:
     """Return the report's headline: per method its mean success over the tasks every method
-    has, beside the paper's 37-task average (what the README shows)."""
+    has, beside the paper's 37-task average (what the README shows). While some method lacks
+    tasks another has (a campaign under way), each method's mean over its own tasks and their
+    number follow, so a method that is done keeps its full number in view."""
     have = main[main.n_done > 0]
     if not len(have):
         return pd.DataFrame()
     tasks = have.groupby("method")["task"].agg(set)
     common = set.intersection(*tasks)
     ours = have[have.task.isin(common)].groupby("method")["mean"].mean()
+    own = have.groupby("method")["mean"].mean()
+    uneven = any(t != common for t in tasks)
     rows = []
-    for method, value in ours.sort_values(ascending=False).items():
+    for method in sorted(tasks.index, key=lambda m: (-ours.get(m, -1.0), -own[m])):
         theirs = paper.paper_value("table1", method, "average")
-        rows.append(
-            {
-                "Method": _label(method),
-                f"ours: mean over {len(common)} tasks (%)": f"{value:.1f}",
-                "paper: 37-task average (%)": f"{theirs[0]:.1f}" if theirs else "—",
-            }
+        row = {"Method": _label(method)}
+        shared = "the {} tasks every method has" if uneven else "{} tasks"
+        row[f"ours: mean over {shared.format(len(common))} (%)"] = (
+            f"{ours[method]:.1f}" if method in ours.index else "—"
         )
+        if uneven:
+            row["ours: mean over the tasks it has (%)"] = f"{own[method]:.1f}"
+            row["its tasks"] = len(tasks[method])
+        row["paper: 37-task average (%)"] = f"{theirs[0]:.1f}" if theirs else "—"
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -55,3 +55,34 @@ def test_a_group_row_says_how_many_of_its_tasks_are_done():
     assert _row_label(points, "easy") == "easy\n(1-2 of 2 tasks)"
     full = frame.assign(mean=frame["mean"].fillna(60.0), n_done=1)
     assert _row_label(ours_vs_paper(full)[0], "easy") == "easy"  # all done: the bare name
+
+
+def test_the_headline_keeps_a_finished_methods_own_mean_while_others_catch_up():
+    from mp1bench.report.beside_paper import headline_table
+
+    main = pd.DataFrame(
+        [
+            ("mp1", "door-open", 90.0),
+            ("mp1", "reach", 10.0),
+            ("dp3", "door-open", 80.0),
+            ("dp3", "reach", 40.0),
+            ("flowpolicy", "door-open", 70.0),  # FlowPolicy has only door-open so far
+        ],
+        columns=["method", "task", "mean"],
+    ).assign(n_done=1)
+    head = headline_table(main).set_index("Method")
+    assert head["ours: mean over the 1 tasks every method has (%)"].tolist() == [
+        "90.0",
+        "80.0",
+        "70.0",
+    ]
+    assert head.loc["DP3", "ours: mean over the tasks it has (%)"] == "60.0"
+    assert head.loc["MP1", "ours: mean over the tasks it has (%)"] == "50.0"
+    assert head["its tasks"].tolist() == [2, 2, 1]
+    even = headline_table(main[main.method != "flowpolicy"])  # every method on every task
+    assert list(even.columns) == [
+        "Method",
+        "ours: mean over 2 tasks (%)",
+        "paper: 37-task average (%)",
+    ]
+    assert even["ours: mean over 2 tasks (%)"].tolist() == ["60.0", "50.0"]

@@ -166,14 +166,20 @@ def latency_table(results_root: Path) -> tuple[pd.DataFrame, str]:
     return pd.DataFrame(out), f"{path.name}: {dev}, batch {rows[0].get('batch', 1)}"
 
 
+def _shared_tasks(have: pd.DataFrame) -> tuple[pd.Series, set[str]]:
+    """Return each method's set of tasks with a finished run (`have`: rows of such cells)
+    and the tasks every method has."""
+    tasks = have.groupby("method")["task"].agg(set)
+    return tasks, set.intersection(*tasks)
+
+
 def _order_items(main: pd.DataFrame) -> list[str]:
     """Return the summary's items on how the methods rank here (over the tasks every method
     has, so that no method's mean holds tasks another's lacks) and in the paper."""
     have = main[main.n_done > 0]
     if not len(have):
         return []
-    tasks = have.groupby("method")["task"].agg(set)
-    common = set.intersection(*tasks)
+    tasks, common = _shared_tasks(have)
     ours = (
         have[have.task.isin(common)].groupby("method")["mean"].mean().sort_values(ascending=False)
     )
@@ -207,8 +213,7 @@ def headline_table(main: pd.DataFrame) -> pd.DataFrame:
     have = main[main.n_done > 0]
     if not len(have):
         return pd.DataFrame()
-    tasks = have.groupby("method")["task"].agg(set)
-    common = set.intersection(*tasks)
+    tasks, common = _shared_tasks(have)
     ours = have[have.task.isin(common)].groupby("method")["mean"].mean()
     own = have.groupby("method")["mean"].mean()
     uneven = any(t != common for t in tasks)

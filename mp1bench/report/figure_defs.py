@@ -38,6 +38,7 @@ def success_vs_time(df: pd.DataFrame, tasks: pd.DataFrame, fdir: Path) -> Path |
                 "success": red["mean"],
                 "paper_ms": pm[0] if pm else None,
                 "paper_success": ps[0] if ps else None,
+                "tasks": t.task.nunique(),
             }
         )
     pts_df = pd.DataFrame(pts)

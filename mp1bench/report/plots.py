@@ -71,24 +71,37 @@ def save_figure(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) ->
     return path
 
 
+def with_task_counts(methods: Sequence[str], counts: Sequence[int] | None) -> list[str]:
+    """Return the methods' labels, each followed by "(k tasks)" when the methods' task counts
+    differ (a campaign under way), so a mean over a few easy tasks is not read as one over
+    all of them; the plain names when the counts are equal or absent."""
+    if counts is None or len({int(n) for n in counts}) < 2:
+        return [str(m) for m in methods]
+    return [f"{m} ({int(n)} task{'s' if int(n) != 1 else ''})" for m, n in zip(methods, counts)]
+
+
 def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Path:
     """Draw success (%) against inference ms per method: ours in the left panel, the paper's
     (another machine and network size) in the right one, each on its own axes (columns
-    method, infer_ms, success, and optional paper_ms / paper_success)."""
+    method, infer_ms, success, and optional paper_ms / paper_success / tasks, the number of
+    tasks behind our mean, named in our panel when the methods' counts differ)."""
     paper = "paper_ms" in points and points["paper_ms"].notna().any()
     fig, axes = plt.subplots(1, 2 if paper else 1, figsize=FIGSIZE, squeeze=False)
     panels = [("infer_ms", "success", "ours (this harness's profile and machine)")]
     if paper:
         panels.append(("paper_ms", "paper_success", "the paper's (RTX 4090, its network size)"))
     colours = method_colours(list(points["method"]))
+    counts = list(points["tasks"]) if "tasks" in points else None
+    ours_names = with_task_counts(list(points["method"]), counts)
     for ax, (x, y, name) in zip(axes[0], panels):
-        for i, (_, p) in enumerate(points.iterrows()):
+        names = ours_names if x == "infer_ms" else list(points["method"])  # the paper's: 37
+        for i, ((_, p), shown) in enumerate(zip(points.iterrows(), names)):
             if pd.isna(p.get(x)) or pd.isna(p.get(y)):
                 continue
             colour = colours[p["method"]]
-            ax.scatter(p[x], p[y], s=60, color=colour, alpha=0.8, label=p["method"])
+            ax.scatter(p[x], p[y], s=60, color=colour, alpha=0.8, label=shown)
             # named beside the dot, alternately above and below: two close methods stay legible
-            ax.annotate(p["method"], (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
+            ax.annotate(shown, (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
                         textcoords="offset points", fontsize=7, color=colour)  # fmt: skip
         ax.set_xscale("log")
         ax.margins(x=0.15)  # room for the names beside the outermost dots
@@ -217,7 +230,7 @@ def sweep_plot(
 
 def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     """Draw each method's IQM (%) with its 95% interval as a horizontal bar (columns method,
-    iqm, lo, hi)."""
+    iqm, lo, hi, and optional tasks, named beside each method when the counts differ)."""
     iqm = iqm.sort_values("iqm")
     fig, ax = plt.subplots(figsize=FIGSIZE)
     y = list(range(len(iqm)))
@@ -227,7 +240,8 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     for yi, (_, r) in zip(y, iqm.iterrows()):
         ax.annotate(f"{r['iqm']:.1f}", (r["iqm"], yi), xytext=(0, 12), textcoords="offset points",
                     ha="center", fontsize=8)  # fmt: skip
-    ax.set_yticks(y, [str(m) for m in iqm["method"]])
+    counts = list(iqm["tasks"]) if "tasks" in iqm else None
+    ax.set_yticks(y, with_task_counts(list(iqm["method"]), counts))
     ax.set_ylim(-0.6, len(y) - 0.4)
     kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
     ci = "95% bootstrap CI"

@@ -75,3 +75,28 @@ def test_the_iqm_legend_shows_an_interval_bar_only_when_bars_are_drawn(tmp_path,
     assert [matplotlib.colors.to_hex(c[:3]) for c in bars] == [
         matplotlib.colors.to_hex(w) for w in want
     ]
+
+
+def test_figures_name_each_methods_task_count_only_while_the_counts_differ(tmp_path, monkeypatch):
+    """A campaign under way: FlowPolicy's IQM over 8 easy tasks beside MP1's over 34 says so,
+    on the IQM axis and in our panel of success vs time (not the paper's, which is 37 each);
+    once every method has every task the labels are the plain names again."""
+    drawn = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, *_, **__: drawn.append(fig))
+    iqm = pd.DataFrame({"method": ["MP1", "FlowPolicy"], "iqm": [80.0, 99.0],
+                        "lo": [70.0, 85.0], "hi": [90.0, 100.0], "interval": ["tasks"] * 2,
+                        "tasks": [34, 8]})  # fmt: skip
+    plots.iqm_plot(iqm, tmp_path / "a.png", "sub")
+    plots.iqm_plot(iqm.assign(tasks=34), tmp_path / "b.png", "sub")
+    uneven, even = ([t.get_text() for t in f.axes[0].get_yticklabels()] for f in drawn)
+    assert uneven == ["MP1 (34 tasks)", "FlowPolicy (8 tasks)"]  # sorted by IQM
+    assert even == ["MP1", "FlowPolicy"]
+    drawn.clear()
+    pts = pd.DataFrame({"method": ["MP1", "FlowPolicy"], "infer_ms": [3.0, 4.0],
+                        "success": [76.0, 92.0], "paper_ms": [22.0, 20.0],
+                        "paper_success": [78.9, 71.6], "tasks": [34, 1]})  # fmt: skip
+    plots.scatter_success_time(pts, tmp_path / "c.png", "sub")
+    ours, theirs = ([t.get_text() for t in ax.texts] for ax in drawn[0].axes[:2])
+    assert ours == ["MP1 (34 tasks)", "FlowPolicy (1 task)"] and theirs == ["MP1", "FlowPolicy"]
+    legend = [t.get_text() for t in drawn[0].axes[0].get_legend().get_texts()]
+    assert legend == ours

@@ -92,16 +92,16 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
         panels.append(("paper_ms", "paper_success", "the paper's (RTX 4090, its network size)"))
     colours = method_colours(list(points["method"]))
     counts = list(points["tasks"]) if "tasks" in points else None
-    ours_names = with_task_counts(list(points["method"]), counts)
+    ours_names = with_task_counts(list(points["method"]), counts)  # our legend: the paper's is 37
     for ax, (x, y, name) in zip(axes[0], panels):
-        names = ours_names if x == "infer_ms" else list(points["method"])  # the paper's: 37
-        for i, ((_, p), shown) in enumerate(zip(points.iterrows(), names)):
+        for i, ((_, p), shown) in enumerate(zip(points.iterrows(), ours_names)):
             if pd.isna(p.get(x)) or pd.isna(p.get(y)):
                 continue
             colour = colours[p["method"]]
             ax.scatter(p[x], p[y], s=60, color=colour, alpha=0.8, label=shown)
-            # named beside the dot, alternately above and below: two close methods stay legible
-            ax.annotate(shown, (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
+            # named beside the dot (the short name: it must fit beside the outermost dot),
+            # alternately above and below, so two close methods stay legible
+            ax.annotate(p["method"], (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
                         textcoords="offset points", fontsize=7, color=colour)  # fmt: skip
         ax.set_xscale("log")
         ax.margins(x=0.15)  # room for the names beside the outermost dots
@@ -251,7 +251,7 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
         how = f"{ci}, tasks resampled (one seed per task)"
     else:
         how = f"{ci}, stratified over seeds"
-    ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%); {how}")
+    ax.set_xlabel(f"IQM of top-5 success over tasks x seeds (%)\n{how}")  # two lines: fits
     ax.set_title("Interquartile mean per method")
     # stand-ins: the bars have one colour per method, the IQM mark is long; no bars, no entry
     mark = matplotlib.lines.Line2D([], [], color="k", marker="|", ls="", ms=11, mew=2)

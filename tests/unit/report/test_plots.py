@@ -79,7 +79,7 @@ def test_the_iqm_legend_shows_an_interval_bar_only_when_bars_are_drawn(tmp_path,
 
 def test_figures_name_each_methods_task_count_only_while_the_counts_differ(tmp_path, monkeypatch):
     """A campaign under way: FlowPolicy's IQM over 8 easy tasks beside MP1's over 34 says so,
-    on the IQM axis and in our panel of success vs time (not the paper's, which is 37 each);
+    on the IQM axis and in the legend of our panel of success vs time (the paper's is 37 each);
     once every method has every task the labels are the plain names again."""
     drawn = []
     monkeypatch.setattr(plots, "save_figure", lambda fig, *_, **__: drawn.append(fig))
@@ -97,6 +97,6 @@ def test_figures_name_each_methods_task_count_only_while_the_counts_differ(tmp_p
                         "paper_success": [78.9, 71.6], "tasks": [34, 1]})  # fmt: skip
     plots.scatter_success_time(pts, tmp_path / "c.png", "sub")
     ours, theirs = ([t.get_text() for t in ax.texts] for ax in drawn[0].axes[:2])
-    assert ours == ["MP1 (34 tasks)", "FlowPolicy (1 task)"] and theirs == ["MP1", "FlowPolicy"]
+    assert ours == theirs == ["MP1", "FlowPolicy"]  # beside the dots: short, they must fit
     legend = [t.get_text() for t in drawn[0].axes[0].get_legend().get_texts()]
-    assert legend == ours
+    assert legend == ["MP1 (34 tasks)", "FlowPolicy (1 task)"]  # ours only: the paper's is 37

@@ -32,26 +32,37 @@ def top5_optimism(rate: float, episodes: int, evaluations: int, reps: int = 200_
     return float(best.mean())
 
 
-def held_out_table(main: pd.DataFrame) -> pd.DataFrame:
-    """Return per method: tasks with both numbers, mean top-5 (%), mean of the final weights
-    on held-out episodes (%), their difference with a Student-t 95% interval over tasks."""
+def _paired(diff: pd.Series) -> str:
+    """Return a per-task paired difference's mean (points) with its Student-t 95% interval
+    over tasks (the mean alone for one task)."""
     from scipy import stats as st
 
+    n, mean = len(diff), float(diff.mean())
+    if n < 2:
+        return f"{mean:+.1f}"
+    half = float(st.t.ppf(0.975, n - 1) * diff.std(ddof=1) / np.sqrt(n))
+    return f"{mean:+.1f} [{mean - half:+.1f}, {mean + half:+.1f}]"
+
+
+def held_out_table(main: pd.DataFrame) -> pd.DataFrame:
+    """Return per method: tasks with both numbers, mean top-5 (%), the final weights' mean on
+    the last periodic evaluation's episodes and on held-out episodes (%), and two paired
+    differences over tasks: final − top-5 (what the paper's score misses of the last weights)
+    and held-out − last periodic evaluation (the same weights on two samples of episodes:
+    sampling alone, with the per-task luck of the periodic evaluation's fixed seeds)."""
     done = main[(main.state == "done") & main.held_out.notna()]
     rows = []
     for method, cells in done.groupby("method", sort=False):
-        by_task = cells.groupby("task")[["top5", "held_out"]].mean() * 100
-        diff = by_task.held_out - by_task.top5
-        n = len(diff)
-        half = float(st.t.ppf(0.975, n - 1) * diff.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0
+        by_task = cells.groupby("task")[["top5", "final", "held_out"]].mean() * 100
         rows.append(
             {
                 "Method": _label(method),
-                "tasks": n,
+                "tasks": len(by_task),
                 "top-5 of periodic evaluations (%)": f"{by_task.top5.mean():.1f}",
+                "final weights, last periodic evaluation (%)": f"{by_task.final.mean():.1f}",
                 "final weights, held-out episodes (%)": f"{by_task.held_out.mean():.1f}",
-                "final − top-5 (points)": f"{diff.mean():+.1f}"
-                + (f" [{diff.mean() - half:+.1f}, {diff.mean() + half:+.1f}]" if n > 1 else ""),
+                "final − top-5 (points)": _paired(by_task.held_out - by_task.top5),
+                "held-out − last periodic (points)": _paired(by_task.held_out - by_task.final),
             }
         )
     return pd.DataFrame(rows)
@@ -146,7 +157,9 @@ def _held_out_caption(df: pd.DataFrame) -> str:
         f"final weights on {n} held-out episodes (on seeds that no periodic evaluation used); "
         f"top-5 is the paper's score, the mean of the best five of {evals} evaluations of "
         f"{eps} episodes, which reads {optimism:+.1f} points above a constant true rate of "
-        f"50% by chance alone (seeded simulation); interval: Student-t 95% over tasks"
+        f"50% by chance alone (seeded simulation); the last periodic evaluation is the same "
+        f"final weights on that evaluation's {eps} episodes, so held-out − last periodic is "
+        f"sampling alone; intervals: Student-t 95% over tasks (paired per task)"
     )
 
 

@@ -71,13 +71,14 @@ def save_figure(fig: plt.Figure, path: Path, subtitle: str, top: float = 1.0) ->
     return path
 
 
-def with_task_counts(methods: Sequence[str], counts: Sequence[int] | None) -> list[str]:
-    """Return the methods' labels, each followed by "(k tasks)" when the methods' task counts
-    differ (a campaign under way), so a mean over a few easy tasks is not read as one over
-    all of them; the plain names when the counts are equal or absent."""
-    if counts is None or len({int(n) for n in counts}) < 2:
-        return [str(m) for m in methods]
-    return [f"{m} ({int(n)} task{'s' if int(n) != 1 else ''})" for m, n in zip(methods, counts)]
+def with_task_counts(rows: pd.DataFrame) -> list[str]:
+    """Return the labels of `rows` (columns method and optional tasks), each method followed
+    by "(k tasks)" when the task counts differ (a campaign under way), so a mean over a few
+    easy tasks is not read as one over all of them; the plain names when equal or absent."""
+    methods = [str(m) for m in rows["method"]]
+    if "tasks" not in rows or rows["tasks"].nunique() < 2:
+        return methods
+    return [f"{m} ({int(n)} task{'s' if int(n) != 1 else ''})" for m, n in zip(methods, rows.tasks)]
 
 
 def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Path:
@@ -91,16 +92,14 @@ def scatter_success_time(points: pd.DataFrame, path: Path, subtitle: str) -> Pat
     if paper:
         panels.append(("paper_ms", "paper_success", "the paper's (RTX 4090, its network size)"))
     colours = method_colours(list(points["method"]))
-    counts = list(points["tasks"]) if "tasks" in points else None
-    ours_names = with_task_counts(list(points["method"]), counts)  # our legend: the paper's is 37
+    ours_names = with_task_counts(points)  # our legend only: the paper's are 37 tasks each
     for ax, (x, y, name) in zip(axes[0], panels):
         for i, ((_, p), shown) in enumerate(zip(points.iterrows(), ours_names)):
             if pd.isna(p.get(x)) or pd.isna(p.get(y)):
                 continue
             colour = colours[p["method"]]
             ax.scatter(p[x], p[y], s=60, color=colour, alpha=0.8, label=shown)
-            # named beside the dot (the short name: it must fit beside the outermost dot),
-            # alternately above and below, so two close methods stay legible
+            # the short name beside the dot (it must fit), alternately above and below
             ax.annotate(p["method"], (p[x], p[y]), xytext=(7, 7 if i % 2 == 0 else -13),
                         textcoords="offset points", fontsize=7, color=colour)  # fmt: skip
         ax.set_xscale("log")
@@ -240,8 +239,7 @@ def iqm_plot(iqm: pd.DataFrame, path: Path, subtitle: str) -> Path:
     for yi, (_, r) in zip(y, iqm.iterrows()):
         ax.annotate(f"{r['iqm']:.1f}", (r["iqm"], yi), xytext=(0, 12), textcoords="offset points",
                     ha="center", fontsize=8)  # fmt: skip
-    counts = list(iqm["tasks"]) if "tasks" in iqm else None
-    ax.set_yticks(y, with_task_counts(list(iqm["method"]), counts))
+    ax.set_yticks(y, with_task_counts(iqm))
     ax.set_ylim(-0.6, len(y) - 0.4)
     kinds = set(iqm.get("interval", pd.Series(["seeds within tasks"])))
     ci = "95% bootstrap CI"
